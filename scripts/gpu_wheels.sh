@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Prepare, on a machine with PyPI access, the wheels that scripts/gpu_check.sh installs on a GPU machine
+# Prepare, on a machine with PyPI access, the wheels that scripts/gpu_check.sh and gpu_train.sh install on a GPU machine
 # that has no network (Python 3.12, x86-64). Versions are the ones installed here, so the GPU run tests
 # what was tested on the CPU.
 #

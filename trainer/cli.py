@@ -102,17 +102,27 @@ def _setup(args: StageArgs, stage: str):
 
 
 @dataclass(frozen=True)
-class TeacherArgs(StageArgs):
+class WarmStartArgs(StageArgs):
+    """Options of the stages that can start from an earlier bundle."""
+
+    init: Path | None = None
+    """Warm-start the trained networks from a bundle of this stage (e.g. the shipped inference weights);
+    optimiser, critic and schedules start fresh. Ignored when --resume finds a checkpoint."""
+
+    def load_init(self):
+        from anybody_studio.policy.bundle import load_bundle
+
+        return load_bundle(self.init) if self.init is not None else None
+
+
+@dataclass(frozen=True)
+class TeacherArgs(WarmStartArgs):
     """Stage 1a: train the privileged teacher tracker with PPO."""
 
     out: Path = Path("runs/teacher")
     """Run folder (status.json, checkpoints/, events/, final.pt)."""
-    init: Path | None = None
-    """Warm-start the actor from a teacher bundle (e.g. shipped inference weights); optimiser and critic start
-    fresh. Ignored when --resume finds a checkpoint."""
 
     def run(self) -> int:
-        from anybody_studio.policy.bundle import load_bundle
         from trainer.motion_library import MotionLibrary
         from trainer.runner import run_stage
         from trainer.stage1_teacher import TeacherStage
@@ -120,13 +130,12 @@ class TeacherArgs(StageArgs):
         cfg, motions, run_dir, dist, device, meta = _setup(self, "teacher")
         lib = MotionLibrary(load_corpus(motions, "train"), device=device)
         meta["num_clips"], meta["frames"] = lib.num_clips, lib.total_frames
-        init = load_bundle(self.init) if self.init is not None else None
-        stage = TeacherStage(cfg, lib, self.seed, device, dist, meta, init=init)
+        stage = TeacherStage(cfg, lib, self.seed, device, dist, meta, init=self.load_init())
         return run_stage(stage, run_dir, self.resume, cfg.save_interval, dist)
 
 
 @dataclass(frozen=True)
-class DistillArgs(StageArgs):
+class DistillArgs(WarmStartArgs):
     """Stage 1b: distil the teacher online into the spherical JC encoder-decoder."""
 
     out: Path = Path("runs/jc")
@@ -144,12 +153,12 @@ class DistillArgs(StageArgs):
         teacher = load_bundle(self.teacher)
         lib = MotionLibrary(load_corpus(motions, "train"), device=device)
         meta["teacher"] = str(self.teacher)
-        stage = DistillStage(cfg, lib, teacher, self.seed, device, dist, meta)
+        stage = DistillStage(cfg, lib, teacher, self.seed, device, dist, meta, init=self.load_init())
         return run_stage(stage, run_dir, self.resume, cfg.save_interval, dist)
 
 
 @dataclass(frozen=True)
-class Stage2Args(StageArgs):
+class Stage2Args(WarmStartArgs):
     """Stage 2: distil the KP5 keypoint encoder from the frozen JC encoder (masking curriculum)."""
 
     out: Path = Path("runs/kp5")
@@ -167,12 +176,12 @@ class Stage2Args(StageArgs):
         jc = load_bundle(self.jc)
         lib = MotionLibrary(load_corpus(motions, "train"), device=device)
         meta["jc"] = str(self.jc)
-        stage = KeypointStage(cfg, lib, jc, self.seed, device, dist, meta)
+        stage = KeypointStage(cfg, lib, jc, self.seed, device, dist, meta, init=self.load_init())
         return run_stage(stage, run_dir, self.resume, cfg.save_interval, dist)
 
 
 @dataclass(frozen=True)
-class Stage3Args(StageArgs):
+class Stage3Args(WarmStartArgs):
     """Stage 3: residual latent-space PPO for one task on top of the frozen KP5 encoder and decoder."""
 
     task: str = "locomotion"
@@ -190,7 +199,7 @@ class Stage3Args(StageArgs):
         cfg, _, run_dir, dist, device, meta = _setup(self, "stage3")
         kp5 = load_bundle(self.kp5)
         meta.update(kp5=str(self.kp5), task=self.task)
-        stage = Stage3(cfg, kp5, self.task, self.seed, device, dist, meta)
+        stage = Stage3(cfg, kp5, self.task, self.seed, device, dist, meta, init=self.load_init())
         return run_stage(stage, run_dir, self.resume, cfg.save_interval, dist)
 
 
@@ -204,6 +213,9 @@ class PipelineArgs(StageArgs):
     stage_iterations: tuple[int, int, int, int] | None = None
     """Iterations of 1a, 1b, 2 and 3 (each task), e.g. 1500 400 300 100; default: the preset's. Each stage's
     schedule scales with its length."""
+    init_from: Path | None = None
+    """Warm-start every stage from the bundles in this folder: a shipped set (<stage>.pt, e.g.
+    anybody_studio/policy/default) or an earlier pipeline folder (<stage>/final.pt); stages it lacks start fresh."""
 
     def run(self) -> int:
         from trainer.pipeline import run_pipeline

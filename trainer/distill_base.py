@@ -23,6 +23,7 @@ from trainer.motion_library import MotionLibrary
 from trainer.runner import Stage
 from trainer.threads import update_threads
 from trainer.tracking_env import TrackingEnv
+from trainer.warm_start import chained_iterations, check_init, load_modules
 
 
 def teacher_mix(mix: tuple[float, float, int], iteration: int) -> float:
@@ -41,9 +42,21 @@ class DistillationStage(Stage):
     obs_keys: tuple[str, ...]
     """Observation groups stored for the update."""
 
-    def __init__(self, cfg: TrainConfig, motions: MotionLibrary, seed: int, device: str, dist: DistInfo, meta: dict):
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        motions: MotionLibrary,
+        seed: int,
+        device: str,
+        dist: DistInfo,
+        meta: dict,
+        init: Bundle | None = None,
+    ):
         torch.manual_seed(seed + dist.rank)
-        self.cfg, self.device, self.dist, self.meta = cfg, device, dist, meta
+        self.cfg, self.device, self.dist, self.meta, self.init = cfg, device, dist, meta, init
+        if init is not None:
+            check_init(init, self.bundle_stage)
+            self.meta = {**meta, "init_iteration": chained_iterations(init)}
         self.env = TrackingEnv(self.env_config(), motions, seed=seed + 1000 * dist.rank, device=device)
         self.generator = torch.Generator(device=device).manual_seed(seed + 7)
         self.total_iterations = cfg.iterations_for(self.iterations_key)
@@ -51,8 +64,10 @@ class DistillationStage(Stage):
         self.stats = EpisodeStats(device)
         self.iteration = 0
 
-    def setup_optimizer(self, lr: float) -> None:
-        """Call once the student modules exist."""
+    def finish_setup(self, lr: float) -> None:
+        """Call once the student modules exist: warm-start them from ``init`` (if any), build the optimiser."""
+        if self.init is not None:
+            load_modules(self.init, self.student_modules())
         self.optimizer = torch.optim.Adam(self.parameters(), lr=lr)
         if self.dist.enabled:
             for p in self.parameters():

@@ -18,20 +18,37 @@ def pipeline_commands(args, out: Path) -> list[tuple[str, object]]:
     """(run folder name, stage args) for every stage, in order, sharing ``args``' common options."""
     from trainer.cli import DistillArgs, Stage2Args, Stage3Args, TeacherArgs
 
-    own = ("out", "iterations", "stage_iterations")
+    own = ("out", "iterations", "stage_iterations", "init_from")
     common = {f.name: getattr(args, f.name) for f in dataclasses.fields(args) if f.name not in own}
     n1a, n1b, n2, n3 = args.stage_iterations or (None,) * 4
+
+    def init(name: str) -> Path | None:
+        return init_bundle(args.init_from, name) if args.init_from is not None else None
+
     cmds: list[tuple[str, object]] = [
-        ("teacher", TeacherArgs(out=out / "teacher", iterations=n1a, **common)),
-        ("jc", DistillArgs(out=out / "jc", teacher=out / "teacher" / "final.pt", iterations=n1b, **common)),
-        ("kp5", Stage2Args(out=out / "kp5", jc=out / "jc" / "final.pt", iterations=n2, **common)),
+        ("teacher", TeacherArgs(out=out / "teacher", iterations=n1a, init=init("teacher"), **common)),
+        (
+            "jc",
+            DistillArgs(
+                out=out / "jc", teacher=out / "teacher" / "final.pt", iterations=n1b, init=init("jc"), **common
+            ),
+        ),  # fmt: skip
+        ("kp5", Stage2Args(out=out / "kp5", jc=out / "jc" / "final.pt", iterations=n2, init=init("kp5"), **common)),
     ]
     for task in TASKS:
-        kp5 = out / "kp5" / "final.pt"
-        cmds.append(
-            (f"stage3-{task}", Stage3Args(out=out / f"stage3-{task}", task=task, kp5=kp5, iterations=n3, **common))
-        )
+        name, kp5 = f"stage3-{task}", out / "kp5" / "final.pt"
+        cmds.append((name, Stage3Args(out=out / name, task=task, kp5=kp5, iterations=n3, init=init(name), **common)))
     return cmds
+
+
+def init_bundle(folder: Path, name: str) -> Path | None:
+    """Stage ``name``'s bundle in a shipped set (``<name>.pt``) or a pipeline folder (``<name>/final.pt``)."""
+    if not Path(folder).is_dir():
+        raise FileNotFoundError(f"--init-from {folder}: no such folder")
+    for path in (Path(folder) / f"{name}.pt", Path(folder) / name / "final.pt"):
+        if path.is_file():
+            return path
+    return None
 
 
 def run_pipeline(args, out: Path) -> int:

@@ -87,7 +87,8 @@ def run_stage(stage: Stage, run_dir: RunDir, resume: bool, save_interval: int, d
             print(f"[{stage.name}] resumed from {run_dir.latest_path} at iteration {stage.iteration}", flush=True)
         if main:
             run_dir.ensure()
-            writer = SummaryWriter(str(run_dir.events), purge_step=stage.iteration if resume else None)
+            # Events logged after the restored checkpoint (step > its iteration) are from the lost stretch: purged.
+            writer = SummaryWriter(str(run_dir.events), purge_step=stage.iteration + 1 if resume else None)
             run_dir.write_status(
                 stage=stage.name, state="running", iteration=stage.iteration, total=stage.total_iterations,
                 started=time.time(), error=None,

@@ -39,18 +39,26 @@ class DistillStage(DistillationStage):
     obs_keys = ("jc", "proprio")
 
     def __init__(
-        self, cfg: TrainConfig, motions: MotionLibrary, teacher: Bundle, seed: int, device: str, dist: DistInfo, meta
+        self,
+        cfg: TrainConfig,
+        motions: MotionLibrary,
+        teacher: Bundle,
+        seed: int,
+        device: str,
+        dist: DistInfo,
+        meta,
+        init: Bundle | None = None,
     ):
         if teacher.stage != "teacher":
             raise ValueError(f"stage1-distill needs a teacher bundle, got stage {teacher.stage!r}")
         self.teacher_bundle = teacher
         self.residual_teacher = bool(teacher.metadata.get("residual_actions", True))
-        super().__init__(cfg, motions, seed, device, dist, meta)
+        super().__init__(cfg, motions, seed, device, dist, meta, init)
         self.teacher = teacher.build("teacher", device).eval().requires_grad_(False)
         self.policy_config = policy_config(cfg.policy_preset)
         self.encoder = JointCommandEncoder(self.policy_config).to(device)
         self.decoder = Decoder(self.policy_config).to(device)
-        self.setup_optimizer(cfg.distill_lr)
+        self.finish_setup(cfg.distill_lr)
 
     def env_config(self):
         return dataclasses.replace(self.cfg.env, residual_actions=self.residual_teacher)

@@ -30,29 +30,43 @@ class KeypointStage(DistillationStage):
     obs_keys = ("proprio", "kp_tokens", "kp_visible")
 
     def __init__(
-        self, cfg: TrainConfig, motions: MotionLibrary, jc: Bundle, seed: int, device: str, dist: DistInfo, meta
+        self,
+        cfg: TrainConfig,
+        motions: MotionLibrary,
+        jc: Bundle,
+        seed: int,
+        device: str,
+        dist: DistInfo,
+        meta,
+        init: Bundle | None = None,
     ):
         if jc.stage != "jc":
             raise ValueError(f"stage2 needs a stage-1 JC bundle, got stage {jc.stage!r}")
         self.jc_bundle = jc
-        super().__init__(cfg, motions, seed, device, dist, meta)
+        super().__init__(cfg, motions, seed, device, dist, meta, init)
         self.policy_config = jc.config
         self.jc_encoder = jc.build("jc_encoder", device).eval().requires_grad_(False)
         self.decoder = jc.build("decoder", device).eval().requires_grad_(False)
         self.kp_encoder = KeypointEncoder(self.policy_config).to(device)
         self.kp_encoder.warm_start_from(self.jc_encoder)
         self.curriculum = MaskCurriculum(cfg.stage2_warmup, cfg.stage2_anneal)
+        # A warm-started encoder has been through the curriculum already: it trains on the final mask mix.
+        self.curriculum_offset = cfg.stage2_warmup + cfg.stage2_anneal if init is not None else 0
         n = self.env.num_envs
         self.mode = torch.zeros(n, dtype=torch.long, device=device)
         self.env.kp_visible = torch.ones(n, 5, dtype=torch.bool, device=device)
         self._draw_masks(torch.arange(n, device=device))
         self.env.reset_hooks.append(self._draw_masks)
         self.env.obs = self.env._observe()  # rebuild with the KP tokens
-        self.setup_optimizer(cfg.stage2_lr)
+        self.finish_setup(cfg.stage2_lr)
 
     def _draw_masks(self, ids: torch.Tensor) -> None:
-        visible, mode = self.curriculum.sample(len(ids), self.iteration, self.generator)
+        visible, mode = self.curriculum.sample(len(ids), self._curriculum_iteration, self.generator)
         self.env.kp_visible[ids], self.mode[ids] = visible, mode
+
+    @property
+    def _curriculum_iteration(self) -> int:
+        return self.iteration + self.curriculum_offset
 
     def student_modules(self):
         return {"kp_encoder": self.kp_encoder}
@@ -92,8 +106,8 @@ class KeypointStage(DistillationStage):
         cos = Fn.cosine_similarity(z, data["label_z"].reshape(z.shape), dim=-1)
         err = (action - data["label_action"].reshape(action.shape)).square().sum(-1).sqrt()
         out = {
-            "masking/keep_prob": self.curriculum.keep_prob(self.iteration),
-            "masking/phase": self.curriculum.phase(self.iteration),
+            "masking/keep_prob": self.curriculum.keep_prob(self._curriculum_iteration),
+            "masking/phase": self.curriculum.phase(self._curriculum_iteration),
         }
         for i, name in enumerate(MASK_MODES):
             sel = mode == i

@@ -25,12 +25,23 @@ from trainer.stage3_policy import LatentPolicy
 from trainer.tasks import make_task
 from trainer.tasks.base import KeypointTaskEnv
 from trainer.threads import update_threads
+from trainer.warm_start import chained_iterations, check_init, load_modules
 
 
 class Stage3(Stage):
     """PPO over latents for one task, starting from a stage-2 KP5 bundle."""
 
-    def __init__(self, cfg: TrainConfig, kp5: Bundle, task: str, seed: int, device: str, dist: DistInfo, meta: dict):
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        kp5: Bundle,
+        task: str,
+        seed: int,
+        device: str,
+        dist: DistInfo,
+        meta: dict,
+        init: Bundle | None = None,
+    ):
         if kp5.stage != "kp5":
             raise ValueError(f"stage3 needs a stage-2 KP5 bundle, got stage {kp5.stage!r}")
         torch.manual_seed(seed + dist.rank)
@@ -40,6 +51,10 @@ class Stage3(Stage):
         self.kp_encoder = kp5.build("kp_encoder", device).eval().requires_grad_(False)
         self.decoder = kp5.build("decoder", device).eval().requires_grad_(False)
         self.corrector = ResidualCorrector(self.policy_config).to(device)
+        if init is not None:  # an earlier corrector of this task; the critic learns it during the warm-up
+            check_init(init, "residual", task)
+            load_modules(init, {"corrector": self.corrector})
+            self.meta = {**meta, "init_iteration": chained_iterations(init)}
         with torch.no_grad():  # the corrector reads proprio with the encoder's frozen statistics
             self.corrector.proprio_norm.load_state_dict(self.kp_encoder.backbone.proprio_norm.state_dict())
         self.env = KeypointTaskEnv(cfg.env, make_task(task), self.decoder, seed=seed + 1000 * dist.rank, device=device)
