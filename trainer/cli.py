@@ -64,10 +64,12 @@ def scale_schedule(cfg: TrainConfig, stage: str, iterations: int) -> TrainConfig
         start, end, length = cfg.distill_teacher_mix
         return cfg.replace(distill_iterations=iterations, distill_teacher_mix=(start, end, scaled(length)))
     if stage == "stage2":
+        start, end, length = cfg.stage2_teacher_mix
         return cfg.replace(
             stage2_iterations=iterations,
             stage2_warmup=scaled(cfg.stage2_warmup),
             stage2_anneal=scaled(cfg.stage2_anneal),
+            stage2_teacher_mix=(start, end, scaled(length)),
         )
     return cfg.replace(stage3_iterations=iterations, stage3_critic_warmup=scaled(cfg.stage3_critic_warmup))
 

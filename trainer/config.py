@@ -172,6 +172,8 @@ class TrainConfig:
     """Stage 2 masking phase 1 (all keypoints visible), iterations."""
     stage2_anneal: int = 1000
     """Stage 2 masking phase 2 (keep probability 1.0 -> 0.4), iterations."""
+    stage2_teacher_mix: tuple[float, float, int] = (1.0, 0.0, 1000)
+    """Stage 2: DAgger beta (prob. that the JC policy acts) annealed from [0] to [1] over [2] iterations."""
     stage2_action_weight: float = 0.05
     """Stage 2: weight lambda_a of the action anchor."""
     stage2_squared_anchor: bool = True
@@ -211,6 +213,7 @@ def _cpu() -> TrainConfig:
         stage3_iterations=1_000,
         stage2_warmup=200,
         stage2_anneal=200,
+        stage2_teacher_mix=(1.0, 0.0, 200),
         stage3_critic_warmup=20,
         env=EnvConfig(num_envs=256),
         # 6k samples per iteration make the KL noisy: the adaptive schedule collapses the lr on 2 cores, a fixed
@@ -233,6 +236,7 @@ def _tiny() -> TrainConfig:
         stage3_iterations=3,
         stage2_warmup=1,
         stage2_anneal=1,
+        stage2_teacher_mix=(1.0, 0.0, 2),
         stage3_critic_warmup=1,
         env=EnvConfig(num_envs=4, episode_length_s=2.0, num_threads=1),
         ppo=PPOConfig(num_steps_per_env=8, num_mini_batches=2, num_learning_epochs=2),

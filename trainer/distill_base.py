@@ -41,6 +41,8 @@ class DistillationStage(Stage):
     """Which of the config's iteration counts this stage runs (see TrainConfig.iterations_for)."""
     obs_keys: tuple[str, ...]
     """Observation groups stored for the update."""
+    teacher_mix_key: str
+    """The config field of this stage's DAgger schedule (start, end, iterations)."""
 
     def __init__(
         self,
@@ -129,7 +131,9 @@ class DistillationStage(Stage):
         return {k: torch.stack(v).clone() for k, v in buf.items()}
 
     def iterate(self) -> dict[str, float]:
-        beta = teacher_mix(self.cfg.distill_teacher_mix, self.iteration)
+        schedule = getattr(self.cfg, self.teacher_mix_key)
+        # A warm-started student is past the anneal: it collects with the schedule's final mix at once.
+        beta = teacher_mix(schedule, self.iteration + (schedule[2] if self.init is not None else 0))
         t0 = time.time()
         data = self._collect(beta)
         t1 = time.time()

@@ -37,6 +37,7 @@ class DistillStage(DistillationStage):
     bundle_stage = "jc"
     iterations_key = "distill"
     obs_keys = ("jc", "proprio")
+    teacher_mix_key = "distill_teacher_mix"
 
     def __init__(
         self,

@@ -28,6 +28,7 @@ class KeypointStage(DistillationStage):
     bundle_stage = "kp5"
     iterations_key = "stage2"
     obs_keys = ("proprio", "kp_tokens", "kp_visible")
+    teacher_mix_key = "stage2_teacher_mix"
 
     def __init__(
         self,

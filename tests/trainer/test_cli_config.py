@@ -10,6 +10,7 @@ def test_a_shorter_stage_compresses_its_schedule():
     cfg = train_config("cpu")
     s2 = scale_schedule(cfg, "stage2", cfg.stage2_iterations // 5)
     assert s2.stage2_iterations == 300 and (s2.stage2_warmup, s2.stage2_anneal) == (40, 40)
+    assert s2.stage2_teacher_mix == (1.0, 0.0, 40) and s2.distill_teacher_mix == cfg.distill_teacher_mix
     d = scale_schedule(cfg, "distill", cfg.distill_iterations // 10)
     assert d.distill_iterations == 300 and d.distill_teacher_mix == (1.0, 0.0, 50)
     s3 = scale_schedule(cfg, "stage3", 10)

@@ -40,7 +40,9 @@ def test_stage2_starts_from_the_init_encoder_on_the_final_mask_mix(pipeline_run,
     stage = KeypointStage(train_config("tiny"), library, jc, 3, "cpu", DistInfo(), {}, init=kp5)
     _same_weights(stage.kp_encoder, kp5.weights["kp_encoder"])
     _same_weights(stage.decoder, jc.weights["decoder"])  # the decoder still comes from the JC bundle
-    assert stage.iterate()["masking/phase"] == 3  # the curriculum is not repeated
+    metrics = stage.iterate()
+    assert metrics["masking/phase"] == 3  # the curriculum is not repeated
+    assert metrics["distill/teacher_mix"] == 0.0  # nor the DAgger anneal: the student acts from the start
     stage.close()
 
 
