@@ -2,6 +2,7 @@
 
     anybody-eval tracking --checkpoint runs/kp5/final.pt --jc runs/jc/final.pt --motions motions/synthetic --out eval/t1
     anybody-eval tasks --checkpoint runs/kp5/final.pt --stage3 runs/reach/final.pt runs/writing/final.pt --out eval/t2
+    anybody-eval studio --checkpoint runs/kp5/final.pt --out eval/studio
 
 Each writes OUT/<table>.md (ours beside the paper), OUT/<table>.json (every number) and PNG plots.
 Definitions: docs/evaluation.md.
@@ -164,7 +165,37 @@ class TasksArgs:
         return 0
 
 
-COMMANDS = {"tracking": TrackingArgs, "tasks": TasksArgs}
+@dataclass(frozen=True)
+class StudioArgs:
+    """The studio checks of a new user, headless: stand with no input; drag a wrist or the torso."""
+
+    checkpoint: Path
+    """The bundle the studio runs (default folder: anybody_studio/policy/default/kp5.pt)."""
+    out: Path
+    """Folder for studio.md and studio.json."""
+    stand_seconds: float = 60.0
+    """Length of the no-input stand check (simulated seconds)."""
+    device: str = "cpu"
+    """Torch device of the networks."""
+
+    def run(self) -> int:
+        from anybody_studio.atomic_io import atomic_write_text
+        from anybody_studio.policy.controller import KeypointController
+        from trainer.eval.report import write_json
+        from trainer.eval.studio_checks import run_studio_checks, studio_markdown
+
+        if self.stand_seconds <= 0:
+            raise ValueError("--stand-seconds must be positive")
+        bundle = load_bundle(self.checkpoint)
+        checks = run_studio_checks(lambda: KeypointController(bundle, self.device), self.stand_seconds)
+        self.out.mkdir(parents=True, exist_ok=True)
+        write_json(self.out / "studio.json", {"checkpoint": _bundle_info(self.checkpoint, bundle), **checks})
+        atomic_write_text(self.out / "studio.md", studio_markdown(checks, str(self.checkpoint)))
+        print(f"wrote {self.out / 'studio.md'}")
+        return 0
+
+
+COMMANDS = {"tracking": TrackingArgs, "tasks": TasksArgs, "studio": StudioArgs}
 
 
 def main(argv: list[str] | None = None) -> int:
