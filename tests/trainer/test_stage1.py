@@ -50,6 +50,11 @@ def test_resume_continues_the_iteration_count(teacher_run, small_corpus):
     st = _status(teacher_run)
     assert st["iteration"] == 5 and st["state"] == "finished"
     assert load_bundle(teacher_run / "final.pt").iteration == 5
+    # The curve keeps every iteration once: those before the checkpoint (3) and those after.
+    from trainer.curves import read_scalars
+
+    steps = read_scalars(teacher_run, ("perf/steps_per_s",))["perf/steps_per_s"][:, 0]
+    assert steps.tolist() == [1, 2, 3, 4, 5]
 
 
 def test_sigterm_leaves_a_valid_checkpoint(tmp_path, small_corpus):
