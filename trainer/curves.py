@@ -41,12 +41,19 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
     return (c[idx] - c[lo]) / (idx - lo)
 
 
+def run_labels(runs: list[Path]) -> dict[Path, str]:
+    """Legend label per run: its folder name, with the parent's when two runs share a name."""
+    names = [r.name for r in runs]
+    return {r: f"{r.parent.name}/{r.name}" if names.count(r.name) > 1 else r.name for r in runs}
+
+
 def plot_runs(runs: list[Path], out: Path, tags: tuple[str, ...], window: int = 20) -> Path:
     """One panel per tag, one line per run (raw values faint, moving average solid)."""
     data = {Path(r): read_scalars(Path(r), tags) for r in runs}
     shown = [t for t in tags if any(t in d for d in data.values())]
     if not shown:
         raise ValueError(f"none of the tags {list(tags)} were logged in {[str(r) for r in runs]}")
+    labels = run_labels(list(data))
     fig, axes = plt.subplots(len(shown), 1, figsize=(9, 2.6 * len(shown)), sharex=False, squeeze=False)
     for ax, tag in zip(axes[:, 0], shown, strict=True):
         for i, (run, scalars) in enumerate(data.items()):
@@ -55,7 +62,7 @@ def plot_runs(runs: list[Path], out: Path, tags: tuple[str, ...], window: int = 
             it, v = scalars[tag].T
             color = f"C{i}"
             ax.plot(it, v, color=color, alpha=0.25, lw=0.8)
-            ax.plot(it, smooth(v, window), color=color, lw=1.6, label=run.name)
+            ax.plot(it, smooth(v, window), color=color, lw=1.6, label=labels[run])
         ax.set_ylabel(tag.split("/", 1)[-1])
         ax.set_xlabel("iteration")
         ax.grid(alpha=0.3)

@@ -36,3 +36,12 @@ def test_cli_writes_a_png_and_refuses_unknown_tags(run, tmp_path, capsys):
     assert main(["curves", str(run), "--out", str(out), "--tags", "nope/x"]) == 2
     assert "none of the tags" in capsys.readouterr().err
     assert main(["curves", str(tmp_path / "missing"), "--out", str(out)]) == 2
+
+
+def test_runs_of_the_same_name_are_told_apart_by_their_parent():
+    from pathlib import Path
+
+    from trainer.curves import run_labels
+
+    runs = [Path("a/pipeline/kp5"), Path("b/pipeline2/kp5"), Path("b/pipeline2/jc")]
+    assert list(run_labels(runs).values()) == ["pipeline/kp5", "pipeline2/kp5", "jc"]
