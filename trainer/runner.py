@@ -17,6 +17,7 @@ from torch.utils.tensorboard import SummaryWriter
 
 from anybody_studio.policy.bundle import Bundle, load_bundle, save_bundle
 from trainer.distributed import DistInfo
+from trainer.episode_stats import EpisodeStats
 from trainer.run_dir import RunDir
 
 
@@ -29,6 +30,9 @@ class Stage(abc.ABC):
     total_iterations: int
     steps_per_iteration: int
     """Env steps (all ranks) one iteration collects."""
+    meta: dict
+    """Run facts recorded in every bundle (corpus, seed, preset, ``init_iteration``, ...)."""
+    stats: EpisodeStats
 
     @abc.abstractmethod
     def iterate(self) -> dict[str, float]:
@@ -48,6 +52,16 @@ class Stage(abc.ABC):
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release envs/threads."""
+
+    def resume_from(self, bundle: Bundle) -> None:
+        """:meth:`restore`, plus what the checkpoint remembers beyond the trainer state: the iterations behind
+        a warm start (``meta``) and the last episode metrics (``stats``), so a run resumed and finished at once
+        still ships them."""
+        self.restore(bundle)
+        if "init_iteration" in bundle.metadata:
+            self.meta = {**self.meta, "init_iteration": bundle.metadata["init_iteration"]}
+        if not self.stats.last_summary:
+            self.stats.last_summary = dict(bundle.metrics)
 
 
 class _StopFlag:
@@ -83,7 +97,7 @@ def run_stage(stage: Stage, run_dir: RunDir, resume: bool, save_interval: int, d
     writer = None
     try:
         if resume and run_dir.latest_path.is_file():
-            stage.restore(load_bundle(run_dir.latest_path))
+            stage.resume_from(load_bundle(run_dir.latest_path))
             print(f"[{stage.name}] resumed from {run_dir.latest_path} at iteration {stage.iteration}", flush=True)
         if main:
             run_dir.ensure()

@@ -86,3 +86,15 @@ def test_init_bundle_finds_shipped_and_pipeline_layouts(tmp_path):
     assert init_bundle(tmp_path, "teacher") is None
     with pytest.raises(FileNotFoundError, match="no such folder"):
         init_bundle(tmp_path / "missing", "jc")
+
+
+def test_a_resumed_warm_start_keeps_its_chain_and_metrics(pipeline_run, small_corpus, tmp_path):
+    init = pipeline_run / "teacher" / "final.pt"
+    args = ["stage1-teacher", "--preset", "tiny", "--motions", str(small_corpus), "--out", str(tmp_path / "t"),
+            "--iterations", "2"]  # fmt: skip
+    assert main([*args, "--init", str(init)]) == 0
+    # Finalising again from the checkpoint (no --init, nothing left to train) ships the same facts.
+    assert main([*args, "--resume"]) == 0
+    final = load_bundle(tmp_path / "t" / "final.pt")
+    assert final.iteration == 2 and final.metadata["init_iteration"] == load_bundle(init).iteration
+    assert "error/body_pos" in final.metrics
