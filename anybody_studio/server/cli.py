@@ -26,6 +26,13 @@ def main(argv: list[str] | None = None) -> int:
     except StudioError as e:
         print(f"anybody-studio: error: {e}", file=sys.stderr)
         return 2
+
+    def on_signal(signum, frame) -> None:
+        app.stop()
+
+    # Before the URLs are printed: whoever reads them may signal at once (a script, a test).
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     if config.host not in LOCAL_HOSTS:
         print(f"anybody-studio: warning: serving on {config.host}, reachable from other machines", file=sys.stderr)
     print(f"AnyBody Studio running at {app.url}  (policy: {app.session.controller_label})", flush=True)
@@ -35,12 +42,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"API at {app.api_url}/api  (OpenAPI docs: {app.api_url}/docs)", flush=True)
         if app.api.port != config.api_port and config.api_port != 0:
             print(f"  (API port {config.api_port} was taken)", flush=True)
-
-    def on_signal(signum, frame) -> None:
-        app.stop()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
     app.run()
     return 0
 

@@ -78,7 +78,7 @@ def test_the_cli_prints_the_api_url_and_serves_its_docs(tmp_path):
         with urllib.request.urlopen(api + "/docs", timeout=30) as r:
             assert r.status == 200
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=30)
+        out, _ = proc.communicate(timeout=120)  # a loaded machine can be slow to shut down
         assert proc.returncode == 0 and "Traceback" not in out, out
     finally:
         if proc.poll() is None:

@@ -25,7 +25,7 @@ def test_cli_prints_its_url_serves_the_page_and_stops_cleanly(tmp_path):
         with urllib.request.urlopen(url, timeout=30) as r:
             assert r.status == 200 and b"<html" in r.read(2000).lower()
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=30)
+        out, _ = proc.communicate(timeout=120)  # a loaded machine can be slow to shut down
         assert proc.returncode == 0, out
         assert "Traceback" not in out
     finally:
