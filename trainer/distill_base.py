@@ -66,6 +66,11 @@ class DistillationStage(Stage):
         self.stats = EpisodeStats(device)
         self.iteration = 0
 
+    @property
+    def warm_started(self) -> bool:
+        """Started from an ``--init`` bundle (also when resumed from such a run's checkpoint)."""
+        return "init_iteration" in self.meta
+
     def finish_setup(self, lr: float) -> None:
         """Call once the student modules exist: warm-start them from ``init`` (if any), build the optimiser."""
         if self.init is not None:
@@ -133,7 +138,7 @@ class DistillationStage(Stage):
     def iterate(self) -> dict[str, float]:
         schedule = getattr(self.cfg, self.teacher_mix_key)
         # A warm-started student is past the anneal: it collects with the schedule's final mix at once.
-        beta = teacher_mix(schedule, self.iteration + (schedule[2] if self.init is not None else 0))
+        beta = teacher_mix(schedule, self.iteration + (schedule[2] if self.warm_started else 0))
         t0 = time.time()
         data = self._collect(beta)
         t1 = time.time()

@@ -51,8 +51,6 @@ class KeypointStage(DistillationStage):
         self.kp_encoder = KeypointEncoder(self.policy_config).to(device)
         self.kp_encoder.warm_start_from(self.jc_encoder)
         self.curriculum = MaskCurriculum(cfg.stage2_warmup, cfg.stage2_anneal)
-        # A warm-started encoder has been through the curriculum already: it trains on the final mask mix.
-        self.curriculum_offset = cfg.stage2_warmup + cfg.stage2_anneal if init is not None else 0
         n = self.env.num_envs
         self.mode = torch.zeros(n, dtype=torch.long, device=device)
         self.env.kp_visible = torch.ones(n, 5, dtype=torch.bool, device=device)
@@ -67,7 +65,9 @@ class KeypointStage(DistillationStage):
 
     @property
     def _curriculum_iteration(self) -> int:
-        return self.iteration + self.curriculum_offset
+        # A warm-started encoder has been through the curriculum already: it trains on the final mask mix.
+        offset = self.cfg.stage2_warmup + self.cfg.stage2_anneal if self.warm_started else 0
+        return self.iteration + offset
 
     def student_modules(self):
         return {"kp_encoder": self.kp_encoder}
