@@ -23,7 +23,7 @@ from trainer.motion_library import MotionLibrary
 from trainer.runner import Stage
 from trainer.threads import update_threads
 from trainer.tracking_env import TrackingEnv
-from trainer.warm_start import chained_iterations, check_init, load_modules
+from trainer.warm_start import load_modules, warm_start_meta
 
 
 def teacher_mix(mix: tuple[float, float, int], iteration: int) -> float:
@@ -57,8 +57,7 @@ class DistillationStage(Stage):
         torch.manual_seed(seed + dist.rank)
         self.cfg, self.device, self.dist, self.meta, self.init = cfg, device, dist, meta, init
         if init is not None:
-            check_init(init, self.bundle_stage)
-            self.meta = {**meta, "init_iteration": chained_iterations(init)}
+            self.meta = warm_start_meta(meta, init, self.bundle_stage)
         self.env = TrackingEnv(self.env_config(), motions, seed=seed + 1000 * dist.rank, device=device)
         self.generator = torch.Generator(device=device).manual_seed(seed + 7)
         self.total_iterations = cfg.iterations_for(self.iterations_key)

@@ -25,15 +25,11 @@ def pipeline_commands(args, out: Path) -> list[tuple[str, object]]:
     def init(name: str) -> Path | None:
         return init_bundle(args.init_from, name) if args.init_from is not None else None
 
+    teacher, jc = out / "teacher" / "final.pt", out / "jc" / "final.pt"
     cmds: list[tuple[str, object]] = [
         ("teacher", TeacherArgs(out=out / "teacher", iterations=n1a, init=init("teacher"), **common)),
-        (
-            "jc",
-            DistillArgs(
-                out=out / "jc", teacher=out / "teacher" / "final.pt", iterations=n1b, init=init("jc"), **common
-            ),
-        ),  # fmt: skip
-        ("kp5", Stage2Args(out=out / "kp5", jc=out / "jc" / "final.pt", iterations=n2, init=init("kp5"), **common)),
+        ("jc", DistillArgs(out=out / "jc", teacher=teacher, iterations=n1b, init=init("jc"), **common)),
+        ("kp5", Stage2Args(out=out / "kp5", jc=jc, iterations=n2, init=init("kp5"), **common)),
     ]
     for task in TASKS:
         name, kp5 = f"stage3-{task}", out / "kp5" / "final.pt"

@@ -25,7 +25,7 @@ from trainer.motion_library import MotionLibrary
 from trainer.runner import Stage
 from trainer.threads import update_threads
 from trainer.tracking_env import TrackingEnv
-from trainer.warm_start import chained_iterations, check_init
+from trainer.warm_start import warm_start_meta
 
 
 def rsl_rl_config(cfg: TrainConfig, dist: DistInfo) -> dict:
@@ -138,9 +138,8 @@ class TeacherStage(Stage):
             self.alg = PPO.construct_algorithm(self.env.get_observations(), self.env, self.alg_cfg, device)
         self.actor_frozen_until = 0
         if init is not None:  # warm start: the actor (and its input statistics) of an earlier teacher
-            check_init(init, "teacher")
+            self.meta = warm_start_meta(meta, init, "teacher")
             module_to_mlp_model(init.build("teacher"), self.alg.actor)
-            self.meta = {**meta, "init_iteration": chained_iterations(init)}
             self.actor_frozen_until = cfg.teacher_init_critic_warmup
         if dist.enabled:
             self.alg.broadcast_parameters()

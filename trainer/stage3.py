@@ -25,7 +25,7 @@ from trainer.stage3_policy import LatentPolicy
 from trainer.tasks import make_task
 from trainer.tasks.base import KeypointTaskEnv
 from trainer.threads import update_threads
-from trainer.warm_start import chained_iterations, check_init, load_modules
+from trainer.warm_start import load_modules, warm_start_meta
 
 
 class Stage3(Stage):
@@ -52,9 +52,8 @@ class Stage3(Stage):
         self.decoder = kp5.build("decoder", device).eval().requires_grad_(False)
         self.corrector = ResidualCorrector(self.policy_config).to(device)
         if init is not None:  # an earlier corrector of this task; the critic learns it during the warm-up
-            check_init(init, "residual", task)
+            self.meta = warm_start_meta(meta, init, "residual", task)
             load_modules(init, {"corrector": self.corrector})
-            self.meta = {**meta, "init_iteration": chained_iterations(init)}
         with torch.no_grad():  # the corrector reads proprio with the encoder's frozen statistics
             self.corrector.proprio_norm.load_state_dict(self.kp_encoder.backbone.proprio_norm.state_dict())
         self.env = KeypointTaskEnv(cfg.env, make_task(task), self.decoder, seed=seed + 1000 * dist.rank, device=device)

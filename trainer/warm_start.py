@@ -13,12 +13,14 @@ def chained_iterations(bundle: Bundle) -> int:
     return bundle.iteration + int(bundle.metadata.get("init_iteration", 0))
 
 
-def check_init(bundle: Bundle, stage: str, task: str | None = None) -> None:
-    """A clear error when the ``--init`` bundle is not of the stage (and task) being trained."""
+def warm_start_meta(meta: dict, bundle: Bundle, stage: str, task: str | None = None) -> dict:
+    """``meta`` with the iterations behind the ``--init`` bundle; a clear error when the bundle is not of the
+    stage (and task) being trained."""
     if bundle.stage != stage:
         raise ValueError(f"--init needs a {stage!r} bundle, got stage {bundle.stage!r}")
     if task is not None and bundle.task != task:
         raise ValueError(f"--init needs a bundle of task {task!r}, got task {bundle.task!r}")
+    return {**meta, "init_iteration": chained_iterations(bundle)}
 
 
 def load_modules(bundle: Bundle, modules: dict[str, torch.nn.Module]) -> None:
