@@ -10,6 +10,11 @@ two frames:
 :meth:`KeypointTargets.resolve` maps the stored targets to the world and clamps them to the workspace. An
 enabled keypoint without a stored target (just enabled, or after a reset) takes the robot's current
 keypoint position, so enabling a keypoint never makes the robot jump.
+
+Such an adopted wrist target is carried by the torso's target: dragging the torso moves the wrists the user
+has not placed by the same offset, as an upper body does when it squats or leans, while the ankles stay where
+they are. Pinning both hands in the air while the torso goes down is not what a drag of the torso means, and
+the policy (trained on whole-body motions) answers such a pull of the torso by barely moving it.
 """
 
 from __future__ import annotations
@@ -23,6 +28,8 @@ from anybody_studio.editor.workspace import DEFAULT_WORKSPACE, RobotPose, Worksp
 from anybody_studio.robot import facts as F
 
 FRAMES = ("world", "robot")
+CARRIED_BY_TORSO: tuple[str, ...] = ("left_wrist", "right_wrist")
+"""Keypoints whose adopted (not user-placed) targets move with the torso's target."""
 
 
 @dataclass(frozen=True)
@@ -50,6 +57,8 @@ class KeypointTargets:
         self._enabled = np.ones(len(self.names), dtype=bool)
         self._frame = _check_frame(frame)
         self._stored: list[np.ndarray | None] = [None] * len(self.names)
+        self._placed = np.zeros(len(self.names), dtype=bool)
+        """Whether each stored target was placed by the user (False: adopted from the robot)."""
 
     # -------------------------------------------------------------------------------------- queries
     @property
@@ -69,12 +78,15 @@ class KeypointTargets:
     def has_target(self, name: str) -> bool:
         return self._stored[self.index(name)] is not None
 
+    def placed_by_user(self, name: str) -> bool:
+        return bool(self._placed[self.index(name)])
+
     # ------------------------------------------------------------------------------------ mutations
     def set_enabled(self, name: str, on: bool) -> None:
         """Enable or disable one keypoint; a re-enabled keypoint starts at the robot's current position."""
         i = self.index(name)
         if bool(on) != bool(self._enabled[i]):
-            self._stored[i] = None
+            self._stored[i], self._placed[i] = None, False
         self._enabled[i] = bool(on)
 
     def set_mask(self, flags: Sequence[bool]) -> None:
@@ -85,13 +97,27 @@ class KeypointTargets:
             self.set_enabled(name, bool(on))
 
     def place(self, name: str, pos_w, pose: RobotPose) -> None:
-        """Store a user-placed world position as ``name``'s target (enabling it), in the current frame."""
+        """Store a user-placed world position as ``name``'s target (enabling it), in the current frame.
+
+        Placing the torso carries the adopted wrist targets along (see the module docstring).
+        """
         p = np.asarray(pos_w, dtype=float).reshape(3)
         if not np.all(np.isfinite(p)):
             raise ValueError(f"target for {name} is not finite: {p.tolist()}")
         i = self.index(name)
-        self._enabled[i] = True
-        self._stored[i] = p.copy() if self._frame == "world" else pose.world_to_heading(p)
+        if name == "torso" and self._stored[i] is not None:
+            self._carry_with_torso(p - self.stored_world(i, pose), pose)
+        self._store(i, p, pose)
+        self._enabled[i], self._placed[i] = True, True
+
+    def _store(self, i: int, pos_w: np.ndarray, pose: RobotPose) -> None:
+        self._stored[i] = pos_w.copy() if self._frame == "world" else pose.world_to_heading(pos_w)
+
+    def _carry_with_torso(self, offset_w: np.ndarray, pose: RobotPose) -> None:
+        for name in CARRIED_BY_TORSO:
+            j = self.index(name)
+            if self._enabled[j] and self._stored[j] is not None and not self._placed[j]:
+                self._store(j, self.stored_world(j, pose) + offset_w, pose)
 
     def set_frame(self, frame: str, pose: RobotPose) -> None:
         """Switch between world-fixed and robot-carried targets, keeping every target where it is now."""
@@ -107,6 +133,7 @@ class KeypointTargets:
     def clear(self) -> None:
         """Forget every stored target (enabled keypoints restart at the robot's positions)."""
         self._stored = [None] * len(self.names)
+        self._placed[:] = False
 
     # ----------------------------------------------------------------------------------- resolution
     def stored_world(self, i: int, pose: RobotPose) -> np.ndarray | None:
@@ -129,7 +156,7 @@ class KeypointTargets:
             if not self._enabled[i]:
                 continue
             if self._stored[i] is None:
-                self.place(name, achieved_w[i], pose)
+                self._store(i, np.asarray(achieved_w[i], dtype=float), pose)
             p = self.stored_world(i, pose)
             requested[i] = p
             commanded[i], clamped_by[i] = self.workspace.clamp(name, p, pose)

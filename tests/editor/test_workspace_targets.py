@@ -74,6 +74,33 @@ def test_world_fixed_target_stays_while_carried_target_follows():
     np.testing.assert_allclose(t.resolve(turned, HOME_KP).requested_w[i], [1.5 + 0.3, 0.3, 0.9], atol=1e-9)
 
 
+def test_dragging_the_torso_carries_the_wrists_the_user_has_not_placed():
+    t = KeypointTargets()
+    start = t.resolve(pose(), HOME_KP).requested_w.copy()  # every target adopted from the robot
+    li, ri, la = (F.KP5.index(k) for k in ("left_wrist", "right_wrist", "left_ankle"))
+    t.place("right_wrist", start[ri] + [0.1, 0.0, 0.1], pose())  # a placed hand stays pinned
+    down = start[0] + [0.0, 0.0, -0.2]
+    t.place("torso", start[0] + [0.0, 0.0, -0.1], pose())
+    t.place("torso", down, pose())
+    res = t.resolve(pose(), HOME_KP).requested_w
+    np.testing.assert_allclose(res[0], down)
+    np.testing.assert_allclose(res[li], start[li] + [0.0, 0.0, -0.2])  # carried by the whole drag
+    np.testing.assert_allclose(res[ri], start[ri] + [0.1, 0.0, 0.1])
+    np.testing.assert_allclose(res[la], start[la])  # the feet stay where they are
+    assert not t.placed_by_user("left_wrist") and t.placed_by_user("right_wrist")
+    t.clear()
+    assert not t.placed_by_user("right_wrist")
+
+
+def test_carried_wrists_move_in_the_robot_frame_too():
+    t = KeypointTargets(frame="robot")
+    turned = pose(1.0, 2.0, yaw=math.pi / 2)
+    start = t.resolve(turned, HOME_KP).requested_w.copy()
+    li = F.KP5.index("left_wrist")
+    t.place("torso", start[0] + [0.05, 0.0, -0.1], turned)
+    np.testing.assert_allclose(t.resolve(turned, HOME_KP).requested_w[li], start[li] + [0.05, 0.0, -0.1])
+
+
 def test_clamped_request_is_reported_and_commanded_inside():
     t = KeypointTargets()
     res = t.resolve(pose(), HOME_KP)

@@ -8,7 +8,7 @@ from anybody_studio.policy.bundle import make_untrained_bundle, save_bundle
 from anybody_studio.policy.controller import KeypointController
 from anybody_studio.robot.model import build_model
 from trainer.eval.cli import main
-from trainer.eval.studio_checks import check_drag, check_stand, studio_markdown
+from trainer.eval.studio_checks import DEFAULT_DRAGS, check_drag, check_stand, studio_markdown
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +43,7 @@ def test_cli_writes_the_report_and_refuses_bad_input(tmp_path, capsys):
     bundle = save_bundle(make_untrained_bundle("tiny"), tmp_path / "b.pt")
     assert main(["studio", "--checkpoint", str(bundle), "--out", str(tmp_path / "o"), "--stand-seconds", "2"]) == 0
     data = json.loads((tmp_path / "o" / "studio.json").read_text())
-    assert data["stand"]["seconds"] == 2 and len(data["drags"]) == 5
+    assert data["stand"]["seconds"] == 2 and len(data["drags"]) == len(DEFAULT_DRAGS)
     assert "Stand, no input, 2 s" in (tmp_path / "o" / "studio.md").read_text()
     assert main(["studio", "--checkpoint", str(bundle), "--out", str(tmp_path / "o"), "--stand-seconds", "0"]) == 2
     assert "--stand-seconds must be positive" in capsys.readouterr().err

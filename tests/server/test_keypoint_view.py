@@ -81,3 +81,19 @@ def test_disabled_keypoint_gizmo_follows_the_robot_and_markers_hide(view, sessio
     assert kv.targets["torso"].visible is True
     pts = kv.error_lines.points
     np.testing.assert_allclose(pts[0, 1], session.commanded_w[0], atol=1e-6)  # torso: achieved -> target
+
+
+def test_a_torso_drag_moves_the_gizmos_of_the_hands_it_carries(view, session):
+    kv, queue = view
+    session.tick()
+    kv.update(session)
+    before = {k: np.array(kv.gizmos[k].position) for k in ("left_wrist", "right_wrist", "left_ankle")}
+    start = np.array(kv.gizmos["torso"].position)
+    drag(kv, "torso", "start", start)
+    drag(kv, "torso", "end", start + [0.0, 0.0, -0.15])
+    apply_all(session, queue)
+    session.tick()
+    kv.update(session)
+    for k in ("left_wrist", "right_wrist"):
+        np.testing.assert_allclose(kv.gizmos[k].position, before[k] + [0.0, 0.0, -0.15], atol=1e-5)
+    np.testing.assert_allclose(kv.gizmos["left_ankle"].position, before["left_ankle"], atol=1e-5)

@@ -26,6 +26,7 @@ DEFAULT_DRAGS: tuple[tuple[str, tuple[float, float, float]], ...] = (
     ("right_wrist", (0.15, 0.0, 0.15)),
     ("right_wrist", (0.10, -0.15, 0.0)),
     ("torso", (0.0, 0.0, -0.10)),
+    ("torso", (0.0, 0.0, -0.20)),
     ("torso", (0.10, 0.0, 0.0)),
 )
 
