@@ -15,7 +15,7 @@ import dataclasses
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import torch
 import tyro
@@ -46,11 +46,13 @@ class StageArgs:
     """Parallel envs (default: the preset's)."""
     seed: int = 0
     """Seed of envs, sampling and network initialisation."""
+    domain_rand: bool = True
+    """Domain randomisation and pushes (paper A.4); --no-domain-rand trains on the nominal robot and flat ground."""
 
 
 def scale_schedule(cfg: TrainConfig, stage: str, iterations: int) -> TrainConfig:
-    """``cfg`` with ``stage`` lasting ``iterations``; its schedule (DAgger anneal, mask curriculum, critic
-    warm-up) is stretched or shrunk in proportion, so a short run still goes through every phase."""
+    """``cfg`` with ``stage`` lasting ``iterations``; its schedule (DAgger anneal, mask curriculum) is stretched
+    or shrunk in proportion, so a short run still goes through every phase."""
     if iterations < 1:
         raise ValueError(f"--iterations must be at least 1, got {iterations}")
     ratio = iterations / cfg.iterations_for(stage)
@@ -71,7 +73,12 @@ def scale_schedule(cfg: TrainConfig, stage: str, iterations: int) -> TrainConfig
             stage2_anneal=scaled(cfg.stage2_anneal),
             stage2_teacher_mix=(start, end, scaled(length)),
         )
-    return cfg.replace(stage3_iterations=iterations, stage3_critic_warmup=scaled(cfg.stage3_critic_warmup))
+    # The critic warm-up is the fresh critic's fitting budget, not a phase: it keeps its length (at most half
+    # the run). Scaled down, a 150-iteration run had 3 warm-up iterations and its PPO drifted on a critic
+    # that had not fit (docs/training.md, run 4).
+    return cfg.replace(
+        stage3_iterations=iterations, stage3_critic_warmup=min(cfg.stage3_critic_warmup, iterations // 2)
+    )
 
 
 def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
@@ -81,7 +88,15 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         cfg = scale_schedule(cfg, stage, args.iterations)
     if args.num_envs is not None:
         cfg = cfg.replace(env=dataclasses.replace(cfg.env, num_envs=args.num_envs))
-    return cfg
+    if not args.domain_rand:
+        cfg = cfg.replace(
+            env=dataclasses.replace(cfg.env, domain_rand=dataclasses.replace(cfg.env.domain_rand, enabled=False))
+        )
+    stage3 = {
+        "stage3_lr_schedule": getattr(args, "lr_schedule", None),
+        "stage3_critic_lr": getattr(args, "critic_lr", None),
+    }
+    return cfg.replace(**{k: v for k, v in stage3.items() if v is not None})
 
 
 def _setup(args: StageArgs, stage: str):
@@ -192,6 +207,10 @@ class Stage3Args(WarmStartArgs):
     """Run folder (status.json, checkpoints/, events/, final.pt)."""
     kp5: Path = Path("runs/kp5/final.pt")
     """The stage-2 KP5 bundle."""
+    lr_schedule: Literal["adaptive", "fixed"] | None = None
+    """PPO learning-rate schedule (default: the preset's, KL-adaptive)."""
+    critic_lr: float | None = None
+    """Learning rate of the value net, with --lr-schedule fixed (default: the actor's)."""
 
     def run(self) -> int:
         from anybody_studio.policy.bundle import load_bundle

@@ -182,7 +182,12 @@ class TrainConfig:
     """Stage 2: learning rate of the KP encoder."""
 
     stage3_lr: float = 1e-4
-    """Stage 3: initial (KL-adaptive) learning rate."""
+    """Stage 3: initial learning rate."""
+    stage3_lr_schedule: str = "adaptive"
+    """Stage 3: "adaptive" (the KL-adaptive rule of rsl_rl, as in the paper) or "fixed" (stays at stage3_lr)."""
+    stage3_critic_lr: float | None = None
+    """Stage 3: learning rate of the value net (None: the actor's). A separate rate holds only under the "fixed"
+    schedule (the adaptive rule sets every parameter group to its rate)."""
     stage3_entropy_coef: float = 0.0
     """Stage 3: entropy bonus."""
     stage3_critic_warmup: int = 100
@@ -215,6 +220,12 @@ def _cpu() -> TrainConfig:
         stage2_anneal=200,
         stage2_teacher_mix=(1.0, 0.0, 200),
         stage3_critic_warmup=20,
+        # Stage 3 on 6k samples per iteration: at an actor lr of 3e-5 or more (fixed or KL-adaptive) the
+        # corrector's input-dependent weights fit the batches' noise and the policy drifts off the prior within
+        # 20-30 iterations; 1e-5 fixed holds it, with the value net at its own 1e-3 (docs/training.md, run 4).
+        stage3_lr=1e-5,
+        stage3_lr_schedule="fixed",
+        stage3_critic_lr=1e-3,
         env=EnvConfig(num_envs=256),
         # 6k samples per iteration make the KL noisy: the adaptive schedule collapses the lr on 2 cores, a fixed
         # 3e-4 learns (measured; see docs/training.md).

@@ -42,6 +42,8 @@ class Stage3(Stage):
         meta: dict,
         init: Bundle | None = None,
     ):
+        if cfg.stage3_lr_schedule not in ("adaptive", "fixed"):
+            raise ValueError(f"stage3_lr_schedule must be 'adaptive' or 'fixed', got {cfg.stage3_lr_schedule!r}")
         if kp5.stage != "kp5":
             raise ValueError(f"stage3 needs a stage-2 KP5 bundle, got stage {kp5.stage!r}")
         torch.manual_seed(seed + dist.rank)
@@ -56,7 +58,10 @@ class Stage3(Stage):
             load_modules(init, {"corrector": self.corrector})
         with torch.no_grad():  # the corrector reads proprio with the encoder's frozen statistics
             self.corrector.proprio_norm.load_state_dict(self.kp_encoder.backbone.proprio_norm.state_dict())
-        self.env = KeypointTaskEnv(cfg.env, make_task(task), self.decoder, seed=seed + 1000 * dist.rank, device=device)
+        self.env = KeypointTaskEnv(
+            cfg.env, make_task(task), self.decoder, seed=seed + 1000 * dist.rank, device=device,
+            stagger_first_episodes=True,
+        )  # fmt: skip
         obs = self.env.get_observations()
         self.actor = LatentPolicy(self.kp_encoder, self.corrector)
         groups = {"actor": ["policy"], "critic": ["critic"]}
@@ -71,6 +76,11 @@ class Stage3(Stage):
             entropy_coef=cfg.stage3_entropy_coef, learning_rate=cfg.stage3_lr, max_grad_norm=p.max_grad_norm,
             schedule="adaptive", desired_kl=p.desired_kl, device=device, multi_gpu_cfg=dist.rsl_rl_cfg(),
         )  # fmt: skip
+        if cfg.stage3_critic_lr is not None:  # the value net learns at its own rate (one Adam, two groups)
+            self.alg.optimizer = torch.optim.Adam(
+                [{"params": list(self.corrector.parameters()), "lr": cfg.stage3_lr},
+                 {"params": list(critic.parameters()), "lr": cfg.stage3_critic_lr}]
+            )  # fmt: skip
         if dist.enabled:
             self.alg.broadcast_parameters()
         self.total_iterations = cfg.iterations_for("stage3")
@@ -82,7 +92,7 @@ class Stage3(Stage):
     def iterate(self) -> dict[str, float]:
         warmup = self.iteration < self.cfg.stage3_critic_warmup
         self.corrector.requires_grad_(not warmup)
-        self.alg.schedule = "fixed" if warmup else "adaptive"
+        self.alg.schedule = "fixed" if warmup else self.cfg.stage3_lr_schedule
         self.alg.train_mode()
         t0 = time.time()
         successes = []

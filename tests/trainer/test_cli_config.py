@@ -14,7 +14,8 @@ def test_a_shorter_stage_compresses_its_schedule():
     d = scale_schedule(cfg, "distill", cfg.distill_iterations // 10)
     assert d.distill_iterations == 300 and d.distill_teacher_mix == (1.0, 0.0, 50)
     s3 = scale_schedule(cfg, "stage3", 10)
-    assert s3.stage3_iterations == 10 and s3.stage3_critic_warmup == 1
+    assert s3.stage3_iterations == 10 and s3.stage3_critic_warmup == 5  # the critic's budget, at most half
+    assert scale_schedule(cfg, "stage3", 150).stage3_critic_warmup == cfg.stage3_critic_warmup
     t = scale_schedule(cfg, "teacher", 7)
     assert t.iterations == 7 and t.replace(iterations=cfg.iterations) == cfg
 
@@ -22,3 +23,14 @@ def test_a_shorter_stage_compresses_its_schedule():
 def test_nonpositive_iterations_are_refused():
     with pytest.raises(ValueError, match="at least 1"):
         scale_schedule(train_config("cpu"), "stage2", 0)
+
+
+def test_command_line_switches_reach_the_config():
+    from trainer.cli import Stage3Args, TeacherArgs, resolve_config
+
+    assert resolve_config(TeacherArgs(), "teacher").env.domain_rand.enabled
+    assert not resolve_config(TeacherArgs(domain_rand=False), "teacher").env.domain_rand.enabled
+    paper = resolve_config(Stage3Args(preset="paper"), "stage3")
+    assert (paper.stage3_lr_schedule, paper.stage3_critic_lr) == ("adaptive", None)
+    cfg = resolve_config(Stage3Args(preset="paper", lr_schedule="fixed", critic_lr=2e-3), "stage3")
+    assert (cfg.stage3_lr_schedule, cfg.stage3_critic_lr) == ("fixed", 2e-3)

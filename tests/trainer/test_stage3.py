@@ -124,3 +124,51 @@ def test_pipeline_resume_skips_finished_stages(pipeline_run, small_corpus, capsy
     out = capsys.readouterr().out
     assert out.count("skipped") == 6
     assert {p: p.stat().st_mtime for p in pipeline_run.glob("*/final.pt")} == mtimes
+
+
+def test_fixed_schedule_keeps_the_actor_and_critic_rates():
+    from trainer.distributed import DistInfo
+    from trainer.stage3 import Stage3
+
+    kp5 = make_untrained_bundle("tiny", "kp5", seed=1)
+    cfg = train_config("tiny").replace(
+        stage3_lr_schedule="fixed", stage3_lr=3e-4, stage3_critic_lr=2e-3, stage3_critic_warmup=1
+    )
+    stage = Stage3(cfg, kp5, "reach", 0, "cpu", DistInfo(), {})
+    groups = stage.alg.optimizer.param_groups
+    assert {id(p) for p in groups[0]["params"]} == {id(p) for p in stage.corrector.parameters()}
+    assert {id(p) for p in groups[1]["params"]} == {id(p) for p in stage.alg.critic.parameters()}
+    before = {k: v.clone() for k, v in stage.corrector.state_dict().items()}
+    metrics = [stage.iterate() for _ in range(3)]
+    assert [g["lr"] for g in stage.alg.optimizer.param_groups] == [3e-4, 2e-3]
+    assert all(m["policy/lr"] == 3e-4 for m in metrics)
+    assert any(not torch.equal(before[k], v) for k, v in stage.corrector.state_dict().items())  # it trained
+    stage.close()
+
+
+def test_an_unknown_stage3_schedule_is_refused():
+    from trainer.distributed import DistInfo
+    from trainer.stage3 import Stage3
+
+    with pytest.raises(ValueError, match="adaptive"):
+        Stage3(train_config("tiny").replace(stage3_lr_schedule="cosine"), make_untrained_bundle("tiny", "kp5"),
+               "reach", 0, "cpu", DistInfo(), {})  # fmt: skip
+
+
+def test_staggered_first_episodes_leave_lock_step():
+    cfg = train_config("tiny").env
+    decoder = make_untrained_bundle("tiny", "kp5").build("decoder")
+    plain = KeypointTaskEnv(cfg, make_task("reach"), decoder, seed=0)
+    assert (plain.episode_length_buf == 0).all()
+    env = KeypointTaskEnv(cfg, make_task("reach"), decoder, seed=0, stagger_first_episodes=True)
+    lengths = env.episode_length_buf
+    assert lengths.unique().numel() > 1 and (lengths >= 0).all() and (lengths < env.max_episode_length).all()
+    longest = int(lengths.max())
+    z = torch.nn.functional.normalize(torch.randn(env.num_envs, env.num_actions), dim=-1)
+    for _ in range(env.max_episode_length - longest):
+        _, _, dones, extras = env.step(z)
+        if dones.any():
+            break
+    assert dones.any()  # the most advanced env's first episode ends early (time-out or fall)
+    plain.close()
+    env.close()

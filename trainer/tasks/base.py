@@ -88,7 +88,17 @@ class Task(abc.ABC):
 class KeypointTaskEnv(VecEnv):
     """Vectorised stage-3 env (rsl_rl ``VecEnv``) around a :class:`Task` and the frozen decoder."""
 
-    def __init__(self, cfg: EnvConfig, task: Task, decoder: torch.nn.Module, seed: int = 0, device: str = "cpu"):
+    def __init__(
+        self,
+        cfg: EnvConfig,
+        task: Task,
+        decoder: torch.nn.Module,
+        seed: int = 0,
+        device: str = "cpu",
+        stagger_first_episodes: bool = False,
+    ):
+        """``stagger_first_episodes``: the first episodes time out (bootstrapped) after a random share of the
+        limit, so the envs do not stay in lock-step (for training; evaluation runs every episode in full)."""
         self.cfg, self.task, self.decoder = cfg, task, decoder
         self.num_envs = cfg.num_envs
         self.num_actions = decoder.net[0].in_features - L.PROPRIO_DIM
@@ -111,6 +121,10 @@ class KeypointTaskEnv(VecEnv):
         self.rewards_cfg = RewardConfig()
         task.setup(n, self.device, self.generator)
         self._reset_envs(torch.arange(n, device=self.device))
+        if stagger_first_episodes:
+            self.episode_length_buf = torch.randint(
+                self.max_episode_length, (n,), generator=self.generator, device=self.device
+            )
         self.state = self.backend.state()
         self._observe()
 
