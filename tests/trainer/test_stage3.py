@@ -170,5 +170,8 @@ def test_staggered_first_episodes_leave_lock_step():
         if dones.any():
             break
     assert dones.any()  # the most advanced env's first episode ends early (time-out or fall)
+    steps = env.max_episode_length - longest if not extras["episodes"]["failed"].any() else None
+    if steps is not None:  # a time-out: the reported length counts the steps it ran, not the clock's offset
+        assert (extras["episodes"]["length"] <= steps).all()
     plain.close()
     env.close()

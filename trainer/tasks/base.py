@@ -119,12 +119,15 @@ class KeypointTaskEnv(VecEnv):
         self.last_action = torch.zeros(n, F.NUM_JOINTS, device=self.device)
         self.episode_return = torch.zeros(n, device=self.device)
         self.rewards_cfg = RewardConfig()
+        self._start_offset = torch.zeros(n, dtype=torch.long, device=self.device)
+        """Where each env's episode clock started (non-zero only for staggered first episodes)."""
         task.setup(n, self.device, self.generator)
         self._reset_envs(torch.arange(n, device=self.device))
         if stagger_first_episodes:
             self.episode_length_buf = torch.randint(
                 self.max_episode_length, (n,), generator=self.generator, device=self.device
             )
+            self._start_offset = self.episode_length_buf.clone()
         self.state = self.backend.state()
         self._observe()
 
@@ -189,7 +192,7 @@ class KeypointTaskEnv(VecEnv):
             "tracking_error": {"poi_pos": self.task.poi_error(state)},
             "episodes": {
                 "return": self.episode_return[done_ids].clone(),
-                "length": self.episode_length_buf[done_ids].clone(),
+                "length": (self.episode_length_buf - self._start_offset)[done_ids],
                 "failed": terminated[done_ids].clone(),
                 "success": success[done_ids].clone(),
             },
@@ -223,6 +226,7 @@ class KeypointTaskEnv(VecEnv):
         self.builder.reset(ids)
         self.last_action[ids] = (qpos[:, 7:] - self.default_joint_pos[ids]) / self.action_scale
         self.episode_length_buf[ids] = 0
+        self._start_offset[ids] = 0
         self.episode_return[ids] = 0.0
         self.randomizer.reset_push_timers(ids)
         self.task.t[ids] = 0.0
