@@ -222,7 +222,8 @@ def _cpu() -> TrainConfig:
         stage3_critic_warmup=20,
         # Stage 3 on 6k samples per iteration: at an actor lr of 3e-5 or more (fixed or KL-adaptive) the
         # corrector's input-dependent weights fit the batches' noise and the policy drifts off the prior within
-        # 20-30 iterations; 1e-5 fixed holds it, with the value net at its own 1e-3 (docs/training.md, run 4).
+        # 20-30 iterations; a fixed 1e-5, with the value net at its own 1e-3, delays the drift to about 35
+        # (docs/training.md, run 4).
         stage3_lr=1e-5,
         stage3_lr_schedule="fixed",
         stage3_critic_lr=1e-3,
