@@ -208,9 +208,10 @@ class Stage3Args(WarmStartArgs):
     kp5: Path = Path("runs/kp5/final.pt")
     """The stage-2 KP5 bundle."""
     lr_schedule: Literal["adaptive", "fixed"] | None = None
-    """PPO learning-rate schedule (default: the preset's, KL-adaptive)."""
+    """PPO learning-rate schedule (default: the preset's: fixed in cpu, KL-adaptive in paper)."""
     critic_lr: float | None = None
-    """Learning rate of the value net, with --lr-schedule fixed (default: the actor's)."""
+    """Learning rate of the value net, with a fixed schedule (default: the preset's: 1e-3 in cpu, the actor's in
+    paper)."""
 
     def run(self) -> int:
         from anybody_studio.policy.bundle import load_bundle
