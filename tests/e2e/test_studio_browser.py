@@ -82,7 +82,8 @@ def test_upload_a_motion_and_replay_it_with_a_ghost(page, studio, motions_dir, t
     ghost0 = node(page, "/world/ghost/pelvis")["position"]
     wait_until(lambda: run.time > 0.5, what="the playhead to advance")
     assert node(page, "/world/ghost/pelvis")["position"] != ghost0
-    assert len(run.metrics.series()[0]) > 10
+    # a pass of metrics over more than 10 ticks (the 2 s clip may have looped meanwhile and begun a new pass)
+    assert len(run.metrics.series()[0]) > 10 or any(h.ticks > 10 for h in run.history)
     wait_until(lambda: "POI now" in page.get_by_text("POI now").first.inner_text(), what="live metrics text")
     click(page.get_by_role("button", name="Stop replay"))
     wait_until(lambda: studio.session.replay is None, what="the replay to stop")
@@ -93,6 +94,9 @@ def test_a_bad_upload_is_told_and_the_studio_keeps_running(page, studio, tmp_pat
     open_tab(page, "Replay")
     bad = tmp_path / "broken.npz"
     bad.write_bytes(b"PK\x03\x04 this is not a motion")
+    if studio.session.replay is not None:  # left by an earlier test (the tests share one studio)
+        click(page.get_by_role("button", name="Stop replay"))
+        wait_until(lambda: studio.session.replay is None, what="the earlier replay to stop")
     ticks = studio.session.ticks
     page.locator("input[type=file]").set_input_files(str(bad))
     page.get_by_text("Cannot replay this motion").first.wait_for(timeout=20_000)
