@@ -76,7 +76,8 @@ def test_author_three_right_wrist_keyframes_play_them_and_export(page, studio, m
     wait_until(lambda: studio.authoring.auth.mode is None, timeout=60, what="the playback to end")
     assert s.sim_time - started >= 2.0 and not s.overridden
     assert studio.authoring.editor.timeline.time == pytest.approx(2.0)
-    assert s.mask == (False, False, True, False, False)  # the live targets hold the last authored pose
+    # the live targets hold the last authored pose (set on the loop thread right after the playback ends)
+    wait_until(lambda: s.mask == (False, False, True, False, False), what="the live targets to take over")
 
     # export the simulated robot motion into the motions folder, and the keypoints as a download
     select_option(page, "Export", "robot motion: native npz")
