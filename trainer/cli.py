@@ -92,11 +92,15 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         cfg = cfg.replace(
             env=dataclasses.replace(cfg.env, domain_rand=dataclasses.replace(cfg.env.domain_rand, enabled=False))
         )
-    stage3 = {
+    overrides = {
         "stage3_lr_schedule": getattr(args, "lr_schedule", None),
         "stage3_critic_lr": getattr(args, "critic_lr", None),
+        "stage3_prior_kl": getattr(args, "prior_kl", None),
+        "teacher_init_critic_warmup": getattr(args, "critic_warmup", None),
     }
-    return cfg.replace(**{k: v for k, v in stage3.items() if v is not None})
+    if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:
+        cfg = cfg.replace(stage3_critic_lr=None)  # the preset's own value-net rate needs the fixed schedule
+    return cfg.replace(**{k: v for k, v in overrides.items() if v is not None})
 
 
 def _setup(args: StageArgs, stage: str):
@@ -138,6 +142,8 @@ class TeacherArgs(WarmStartArgs):
 
     out: Path = Path("runs/teacher")
     """Run folder (status.json, checkpoints/, events/, final.pt)."""
+    critic_warmup: int | None = None
+    """With --init: iterations with the warm actor frozen while the fresh critic learns (default: the preset's)."""
 
     def run(self) -> int:
         from trainer.motion_library import MotionLibrary
@@ -211,7 +217,9 @@ class Stage3Args(WarmStartArgs):
     """PPO learning-rate schedule (default: the preset's: fixed in cpu, KL-adaptive in paper)."""
     critic_lr: float | None = None
     """Learning rate of the value net, with a fixed schedule (default: the preset's: 1e-3 in cpu, the actor's in
-    paper)."""
+    paper; refused with the adaptive schedule)."""
+    prior_kl: float | None = None
+    """Weight of KL(policy || the encoder's latent) in the PPO loss (default: the preset's; 0 is off)."""
 
     def run(self) -> int:
         from anybody_studio.policy.bundle import load_bundle

@@ -188,6 +188,9 @@ class TrainConfig:
     stage3_critic_lr: float | None = None
     """Stage 3: learning rate of the value net (None: the actor's). A separate rate holds only under the "fixed"
     schedule (the adaptive rule sets every parameter group to its rate)."""
+    stage3_prior_kl: float = 0.0
+    """Stage 3: weight of KL(pi || prior) in the PPO loss, the prior being the encoder's latent (0: off, as in
+    the paper)."""
     stage3_entropy_coef: float = 0.0
     """Stage 3: entropy bonus."""
     stage3_critic_warmup: int = 100
@@ -220,12 +223,12 @@ def _cpu() -> TrainConfig:
         stage2_anneal=200,
         stage2_teacher_mix=(1.0, 0.0, 200),
         stage3_critic_warmup=20,
-        # Stage 3 on 6k samples per iteration: at an actor lr of 3e-5 or more (fixed or KL-adaptive) the
-        # corrector's input-dependent weights fit the batches' noise and the policy drifts off the prior within
-        # 20-30 iterations; a fixed 1e-5, with the value net at its own 1e-3, delays the drift to about 35
-        # (docs/training.md, run 4).
-        stage3_lr=1e-5,
+        # Stage 3 on 6k samples per iteration: without a pull toward the prior, the corrector's weights follow the
+        # batches' noise and the policy drifts off the encoder within 20-30 iterations at any actor lr of 3e-5 or
+        # more; KL(pi || prior) at 0.3 holds it at lr 1e-4 (docs/training.md, runs 4-5).
+        stage3_lr=1e-4,
         stage3_lr_schedule="fixed",
+        stage3_prior_kl=0.3,
         stage3_critic_lr=1e-3,
         env=EnvConfig(num_envs=256),
         # 6k samples per iteration make the KL noisy: the adaptive schedule collapses the lr on 2 cores, a fixed

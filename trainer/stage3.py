@@ -1,6 +1,7 @@
 """Stage 3: residual latent-space PPO for a task (paper C.3). E_kp and D are frozen; the residual corrector g,
 its latent log-std and an asymmetric value net train. The actor is frozen for the first iterations (critic
 warm-up, with a fixed learning rate so the KL-adaptive schedule does not run away while the policy is still).
+``stage3_prior_kl`` adds a pull toward the encoder's own latent to the PPO loss (trainer/prior_penalty.py).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from anybody_studio.policy.corrector import ResidualCorrector
 from trainer.config import TrainConfig
 from trainer.distributed import DistInfo
 from trainer.episode_stats import EpisodeStats
+from trainer.prior_penalty import attach_prior_kl
 from trainer.runner import Stage
 from trainer.stage3_policy import LatentPolicy
 from trainer.tasks import make_task
@@ -44,6 +46,9 @@ class Stage3(Stage):
     ):
         if cfg.stage3_lr_schedule not in ("adaptive", "fixed"):
             raise ValueError(f"stage3_lr_schedule must be 'adaptive' or 'fixed', got {cfg.stage3_lr_schedule!r}")
+        if cfg.stage3_critic_lr is not None and cfg.stage3_lr_schedule != "fixed":
+            raise ValueError("a value-net lr of its own (stage3_critic_lr) needs the fixed lr schedule: the adaptive "
+                             "rule sets every parameter group to one rate")  # fmt: skip
         if kp5.stage != "kp5":
             raise ValueError(f"stage3 needs a stage-2 KP5 bundle, got stage {kp5.stage!r}")
         torch.manual_seed(seed + dist.rank)
@@ -81,6 +86,8 @@ class Stage3(Stage):
                 [{"params": list(self.corrector.parameters()), "lr": cfg.stage3_lr},
                  {"params": list(critic.parameters()), "lr": cfg.stage3_critic_lr}]
             )  # fmt: skip
+        if cfg.stage3_prior_kl:
+            attach_prior_kl(self.alg, cfg.stage3_prior_kl)
         if dist.enabled:
             self.alg.broadcast_parameters()
         self.total_iterations = cfg.iterations_for("stage3")
@@ -112,6 +119,8 @@ class Stage3(Stage):
         done = torch.cat(successes)
         if len(done):
             out["success"] = float(done.mean())
+        if "symmetry" in losses:  # the slot that carries the prior KL (trainer/prior_penalty.py)
+            losses["prior_kl"] = losses.pop("symmetry")
         out.update({f"loss/{k}": float(v) for k, v in losses.items()})
         out.update(
             {"perf/collect_s": t1 - t0, "perf/update_s": time.time() - t1, "policy/lr": float(self.alg.learning_rate)}

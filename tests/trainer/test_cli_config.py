@@ -34,3 +34,9 @@ def test_command_line_switches_reach_the_config():
     assert (paper.stage3_lr_schedule, paper.stage3_critic_lr) == ("adaptive", None)
     cfg = resolve_config(Stage3Args(preset="paper", lr_schedule="fixed", critic_lr=2e-3), "stage3")
     assert (cfg.stage3_lr_schedule, cfg.stage3_critic_lr) == ("fixed", 2e-3)
+    assert resolve_config(Stage3Args(preset="paper", prior_kl=0.05), "stage3").stage3_prior_kl == 0.05
+    adaptive = resolve_config(Stage3Args(preset="cpu", lr_schedule="adaptive"), "stage3")
+    assert adaptive.stage3_critic_lr is None  # the preset's value-net rate is dropped, not refused
+    explicit = resolve_config(Stage3Args(preset="cpu", lr_schedule="adaptive", critic_lr=1e-3), "stage3")
+    assert explicit.stage3_critic_lr == 1e-3  # kept, so that Stage3 refuses it with a clear error
+    assert resolve_config(TeacherArgs(critic_warmup=80), "teacher").teacher_init_critic_warmup == 80

@@ -175,3 +175,67 @@ def test_staggered_first_episodes_leave_lock_step():
         assert (extras["episodes"]["length"] <= steps).all()
     plain.close()
     env.close()
+
+
+def test_prior_kl_measures_the_shift_from_the_encoders_latent():
+    kp5 = make_untrained_bundle("tiny", "kp5", seed=1)
+    cfg = train_config("tiny").env
+    env = KeypointTaskEnv(cfg, make_task("writing"), kp5.build("decoder"), seed=0)
+    corrector = ResidualCorrector(kp5.config)
+    torch.nn.init.zeros_(corrector.out.weight)
+    policy = LatentPolicy(kp5.build("kp_encoder").eval(), corrector)
+    obs = env.get_observations()
+    with torch.no_grad():
+        policy(obs)
+        assert torch.allclose(policy.prior_kl(), torch.zeros(env.num_envs), atol=1e-10)  # dz = 0: on the prior
+        corrector.out.bias.fill_(0.5)
+        mean = policy(obs)
+        std = policy.output_std
+        expected = (((mean - policy._prior) / std) ** 2).sum(-1) / 2
+        assert (policy.prior_kl() > 1).all()
+        torch.testing.assert_close(policy.prior_kl(), expected)
+    env.close()
+
+
+def _shifted_stage3(prior_kl: float):
+    from trainer.distributed import DistInfo
+    from trainer.stage3 import Stage3
+
+    torch.manual_seed(0)
+    kp5 = make_untrained_bundle("tiny", "kp5", seed=1)
+    cfg = train_config("tiny").replace(
+        stage3_lr_schedule="fixed", stage3_lr=2e-2, stage3_critic_warmup=0, stage3_prior_kl=prior_kl
+    )
+    stage = Stage3(cfg, kp5, "writing", 0, "cpu", DistInfo(), {})
+    with torch.no_grad():
+        stage.corrector.out.bias.fill_(0.1)  # a policy already pushed off its prior
+    return stage
+
+
+def _mean_prior_kl(stage) -> float:
+    with torch.no_grad():
+        stage.actor(stage.obs)
+        return float(stage.actor.prior_kl().mean())
+
+
+def test_the_prior_kl_term_pulls_the_corrector_back():
+    pulled, free = _shifted_stage3(10.0), _shifted_stage3(0.0)
+    start = _mean_prior_kl(pulled)
+    assert start == pytest.approx(_mean_prior_kl(free))
+    for stage in (pulled, free):
+        for _ in range(2):
+            stage.iterate()
+    assert _mean_prior_kl(pulled) < 0.5 * start  # the term reaches PPO's loss and wins over the noise
+    assert _mean_prior_kl(pulled) < _mean_prior_kl(free)
+    assert "loss/prior_kl" not in free.iterate() and pulled.iterate()["loss/prior_kl"] > 0
+    pulled.close()
+    free.close()
+
+
+def test_a_value_net_rate_of_its_own_needs_the_fixed_schedule():
+    from trainer.distributed import DistInfo
+    from trainer.stage3 import Stage3
+
+    cfg = train_config("tiny").replace(stage3_lr_schedule="adaptive", stage3_critic_lr=1e-3)
+    with pytest.raises(ValueError, match="fixed lr schedule"):
+        Stage3(cfg, make_untrained_bundle("tiny", "kp5"), "reach", 0, "cpu", DistInfo(), {})
