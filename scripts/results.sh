@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Regenerate docs/results.md: the paper's tables 1 and 2 for the shipped bundles, on the held-out split, and the
 # studio checks (stand with no input, drag a wrist or the torso).
-#   bash scripts/results.sh [EPISODES_PER_TASK_ROW]      (deterministic: same bundles, same numbers)
+#   bash scripts/results.sh [EPISODES_PER_TASK_ROW]      (deterministic: same bundles and library versions, same numbers)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 B=anybody_studio/policy/default
