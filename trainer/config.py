@@ -186,8 +186,8 @@ class TrainConfig:
     stage3_lr_schedule: str = "adaptive"
     """Stage 3: "adaptive" (the KL-adaptive rule of rsl_rl, as in the paper) or "fixed" (stays at stage3_lr)."""
     stage3_critic_lr: float | None = None
-    """Stage 3: learning rate of the value net (None: the actor's). A separate rate holds only under the "fixed"
-    schedule (the adaptive rule sets every parameter group to its rate)."""
+    """Stage 3: learning rate of the value net (None: the actor's). Needs the "fixed" schedule (the adaptive rule
+    sets every parameter group to one rate; Stage3 refuses the pair)."""
     stage3_prior_kl: float = 0.0
     """Stage 3: weight of KL(pi || prior) in the PPO loss, the prior being the encoder's latent (0: off, as in
     the paper)."""
