@@ -45,7 +45,7 @@ class LatentPolicy(nn.Module):
         self.corrector = corrector
         self.obs_group = obs_group
         self._mean: torch.Tensor | None = None
-        self._prior: torch.Tensor | None = None
+        self._z_enc: torch.Tensor | None = None
 
     def train(self, mode: bool = True):
         super().train(mode)
@@ -63,7 +63,7 @@ class LatentPolicy(nn.Module):
 
     def forward(self, obs, masks=None, hidden_state=None, stochastic_output: bool = False) -> torch.Tensor:
         z_enc, mean = self.latents(obs[self.obs_group])
-        self._mean, self._prior = mean, self.corrector.corrected(z_enc, torch.zeros_like(z_enc))
+        self._mean, self._z_enc = mean, z_enc
         if stochastic_output:
             return mean + self.output_std * torch.randn_like(mean)
         return mean
@@ -93,8 +93,9 @@ class LatentPolicy(nn.Module):
     def prior_kl(self) -> torch.Tensor:
         """KL(pi || prior) per sample of the last forward, the prior being the encoder's own latent
         ``N(normalize(z_enc), std)`` at the same (detached) std: ``||mean - prior||^2 / (2 std^2)``."""
+        prior = self.corrector.corrected(self._z_enc, torch.zeros_like(self._z_enc))
         std = self.output_std.detach()
-        return (((self._mean - self._prior) / std) ** 2).sum(-1) / 2
+        return (((self._mean - prior) / std) ** 2).sum(-1) / 2
 
     def get_kl_divergence(self, old, new) -> torch.Tensor:
         (m0, s0), (m1, s1) = old, new

@@ -6,6 +6,7 @@ import torch
 
 from anybody_studio.policy.bundle import load_bundle, make_untrained_bundle
 from anybody_studio.policy.corrector import ResidualCorrector
+from anybody_studio.policy.networks import unit
 from anybody_studio.robot import facts as F
 from anybody_studio.sim.state import RobotState
 from trainer.cli import main
@@ -191,7 +192,8 @@ def test_prior_kl_measures_the_shift_from_the_encoders_latent():
         corrector.out.bias.fill_(0.5)
         mean = policy(obs)
         std = policy.output_std
-        expected = (((mean - policy._prior) / std) ** 2).sum(-1) / 2
+        prior = unit(policy._z_enc)  # normalize(z_enc + 0)
+        expected = (((mean - prior) / std) ** 2).sum(-1) / 2
         assert (policy.prior_kl() > 1).all()
         torch.testing.assert_close(policy.prior_kl(), expected)
     env.close()
