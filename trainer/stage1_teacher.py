@@ -115,6 +115,19 @@ def module_to_mlp_model(source: torch.nn.Module, model) -> None:
             norm.count.fill_(int(source.obs_norm.count))
 
 
+def _load_action_std(init: Bundle, model) -> None:
+    """Continue a warm start at the exploration noise its run had reached (bundles record ``action_std``);
+    an older bundle without it keeps the preset's initial std."""
+    std = init.metadata.get("action_std")
+    if std is None:
+        return
+    param = model.distribution.std_param
+    if len(std) != param.numel():
+        raise ValueError(f"the --init teacher has {len(std)} action stds, this env has {param.numel()} actions")
+    with torch.no_grad():
+        param.copy_(torch.as_tensor(std, dtype=param.dtype))
+
+
 class TeacherStage(Stage):
     """PPO on the tracking env with the teacher observation."""
 
@@ -140,6 +153,7 @@ class TeacherStage(Stage):
         if init is not None:  # warm start: the actor (and its input statistics) of an earlier teacher
             self.meta = warm_start_meta(meta, init, "teacher")
             module_to_mlp_model(init.build("teacher"), self.alg.actor)
+            _load_action_std(init, self.alg.actor)
             self.actor_frozen_until = cfg.teacher_init_critic_warmup
         if dist.enabled:
             self.alg.broadcast_parameters()
@@ -192,6 +206,7 @@ class TeacherStage(Stage):
                 **self.meta,
                 "train_config": dataclasses.asdict(self.cfg),
                 "residual_actions": self.cfg.env.residual_actions,
+                "action_std": self.alg.actor.distribution.std_param.detach().cpu().tolist(),
             },
             extra_state=extra_state,
         )

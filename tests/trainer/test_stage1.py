@@ -128,3 +128,29 @@ def test_init_warm_starts_the_teacher_exactly(teacher_run, small_corpus, tmp_pat
         torch.testing.assert_close(a, b.detach(), rtol=0, atol=0)
     assert stage.final_bundle().metadata["init_iteration"] == init.iteration
     stage.close()
+
+
+def test_init_continues_at_the_recorded_action_std(teacher_run, small_corpus):
+    import pytest
+    import torch
+
+    from trainer.config import train_config
+    from trainer.corpus import load_corpus
+    from trainer.distributed import DistInfo
+    from trainer.motion_library import MotionLibrary
+    from trainer.stage1_teacher import TeacherStage
+
+    init = load_bundle(teacher_run / "final.pt")
+    recorded = init.metadata["action_std"]
+    assert len(recorded) == 29 and all(s > 0 for s in recorded)
+    lib = MotionLibrary(load_corpus([small_corpus]))
+    init.metadata["action_std"] = [0.37 + 0.01 * i for i in range(29)]  # far from the preset's initial 1.0
+    stage = TeacherStage(train_config("tiny"), lib, 5, "cpu", DistInfo(), {}, init=init)
+    torch.testing.assert_close(
+        stage.alg.actor.distribution.std_param.detach(), torch.tensor(init.metadata["action_std"])
+    )
+    assert stage.final_bundle().metadata["action_std"] == pytest.approx(init.metadata["action_std"])
+    stage.close()
+    init.metadata["action_std"] = [0.5] * 12
+    with pytest.raises(ValueError, match="12 action stds, this env has 29 actions"):
+        TeacherStage(train_config("tiny"), lib, 5, "cpu", DistInfo(), {}, init=init)
