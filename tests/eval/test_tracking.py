@@ -108,9 +108,62 @@ def test_bad_input_fails_with_a_one_line_reason(eval_corpus, tiny_kp5_bundle, tm
     jc_only = save_bundle(make_untrained_bundle("tiny", "jc"), tmp_path / "jc.pt")
     assert main([*base, "--checkpoint", str(jc_only)]) == 2
     assert "without a KP5 encoder" in capsys.readouterr().err
+    assert main([*base, "--checkpoint", str(tiny_kp5_bundle), "--teacher", str(jc_only)]) == 2
+    assert "is a jc bundle, not a teacher" in capsys.readouterr().err
     empty = tmp_path / "empty"
     empty.mkdir()
     args = ["tracking", "--out", str(tmp_path / "o"), "--motions", str(empty), "--checkpoint", str(tiny_kp5_bundle)]
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.startswith("error:") and len(err.strip().splitlines()) == 1
+
+
+def _zero_teacher(path, residual: bool = True):
+    """A tiny teacher whose action is zero: with residual actions it commands the reference joints."""
+    from anybody_studio.policy.bundle import Bundle
+    from anybody_studio.policy.config import policy_config
+    from anybody_studio.policy.networks import TeacherActor
+
+    cfg = policy_config("tiny")
+    teacher = TeacherActor(cfg)
+    with torch.no_grad():
+        teacher.net[-1].weight.zero_()
+        teacher.net[-1].bias.zero_()
+    bundle = Bundle.from_modules("teacher", cfg, {"teacher": teacher}, metadata={"residual_actions": residual})
+    return save_bundle(bundle, path)
+
+
+def test_the_teacher_row_runs_after_table_1_without_a_paper_number(eval_corpus, tiny_kp5_bundle, tmp_path):
+    out = tmp_path / "out"
+    args = ["tracking", "--checkpoint", str(tiny_kp5_bundle), "--teacher", str(_zero_teacher(tmp_path / "t.pt")),
+            "--motions", str(eval_corpus), "--out", str(out), "--num-threads", "1", "--bootstrap", "50"]  # fmt: skip
+    assert main(args) == 0
+    data = json.loads((out / "tracking.json").read_text())
+    assert [r["key"] for r in data["rows"]] == [r.key for r in TRACKING_ROWS] + ["teacher"]
+    teacher = data["rows"][-1]
+    assert teacher["paper"] is None and teacher["ours"]["n"] == 3
+    assert data["checkpoints"]["teacher"]["stage"] == "teacher"
+    md = (out / "tracking.md").read_text()
+    assert "| Teacher (stage 1a; not in the paper) | -- |" in md and "- Teacher bundle:" in md
+
+
+def test_the_teacher_residual_is_executed_on_the_reference_joints(eval_corpus, tiny_kp5_bundle, tmp_path):
+    from anybody_studio.policy.bundle import load_bundle
+    from trainer.eval.tables import POLICIES
+    from trainer.eval.tracking import Policies
+
+    lib = MotionLibrary(load_corpus([eval_corpus], "val"))
+    env = TrackingEnv(eval_env_config(2, 5.0, num_threads=1), lib, seed=0)
+    try:
+        obs = env.restart(torch.tensor([1, 2]), torch.tensor([7, 3]))
+        kind = torch.full((2,), POLICIES.index("teacher"))
+        ref = env.reference().joint_pos
+        for residual, expected in ((True, ref), (False, env.default_joint_pos.expand_as(ref))):
+            teacher = load_bundle(_zero_teacher(tmp_path / f"t{residual}.pt", residual))
+            policies = Policies(load_bundle(tiny_kp5_bundle), None, "cpu", teacher)
+            assert policies.available == {"kp", "teacher"}
+            action = policies.actions(obs, kind, ref)
+            targets = policies.action_offset + policies.action_scale * action
+            torch.testing.assert_close(targets, expected, atol=1e-5, rtol=0)
+    finally:
+        env.close()

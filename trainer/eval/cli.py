@@ -45,6 +45,8 @@ class TrackingArgs:
     """Motion files or folders (default: the shipped synthetic corpus)."""
     jc: Path | None = None
     """The stage-1 JC bundle for the JC rows (default: the KP5 bundle's JC encoder when it has one)."""
+    teacher: Path | None = None
+    """A stage-1a teacher bundle: adds its row (privileged, not in the paper) after table 1's."""
     split: str = "val"
     """Which clips: val (held out), train or all (manifest split; files without a manifest count as train)."""
     max_clips: int | None = None
@@ -77,15 +79,19 @@ class TrackingArgs:
             raise BundleError(f"{self.checkpoint} is a {kp.stage} bundle without a KP5 encoder")
         jc_path = self.jc if self.jc is not None else (self.checkpoint if kp.has("jc_encoder") else None)
         jc = load_bundle(jc_path) if jc_path is not None else None
+        teacher = load_bundle(self.teacher) if self.teacher is not None else None
+        if teacher is not None and not teacher.has("teacher"):
+            raise BundleError(f"{self.teacher} is a {teacher.stage} bundle, not a teacher")
         motions = list(self.motions) or [str(p) for p in default_motions()]
         clips = sorted(load_corpus(motions, self.split), key=lambda c: c.name)
         if self.max_clips is not None:
             clips = clips[: self.max_clips]
         cfg = TrackingEvalConfig(self.seed, self.batch_size, self.num_threads, self.bootstrap, 0.95, self.device)
-        results = evaluate_tracking(kp, clips, jc, cfg, progress=_progress("tracking"))
+        results = evaluate_tracking(kp, clips, jc, cfg, progress=_progress("tracking"), teacher_bundle=teacher)
         header = {
             "checkpoints": {"kp5": _bundle_info(self.checkpoint, kp)}
-            | ({"jc": _bundle_info(jc_path, jc)} if jc is not None else {}),
+            | ({"jc": _bundle_info(jc_path, jc)} if jc is not None else {})
+            | ({"teacher": _bundle_info(self.teacher, teacher)} if teacher is not None else {}),
             "motions": motions,
             "split": self.split,
             "config": dataclasses.asdict(cfg),

@@ -35,7 +35,7 @@ def plot_modes(results: TrackingResults, path: Path) -> Path:
     for ax, (title, key, ci_key, paper_key) in zip(axes, panels, strict=True):
         ours = [getattr(r.overall, key) if r.overall else np.nan for r in rows]
         cis = [getattr(r.overall, ci_key) if r.overall else (np.nan, np.nan) for r in rows]
-        paper = [getattr(r.row.paper, paper_key) for r in rows]
+        paper = [getattr(r.row.paper, paper_key) if r.row.paper else np.nan for r in rows]
         ax.bar(x - 0.2, ours, 0.4, yerr=_err(ours, cis), capsize=3, label="ours", color="tab:blue")
         ax.bar(x + 0.2, paper, 0.4, label="paper", color="tab:gray")
         ax.set_ylabel(title)

@@ -34,7 +34,7 @@ def tracking_json(results: TrackingResults, header: dict) -> dict:
                 "points": r.row.points,
                 "policy": r.row.policy,
                 "variants": [name for name, _ in r.row.variants],
-                "paper": dict(r.row.paper.__dict__),
+                "paper": dict(r.row.paper.__dict__) if r.row.paper else None,
                 "ours": r.overall.to_dict() if r.overall else None,
                 "by_family": {k: v.to_dict() for k, v in r.by_family.items()},
                 "by_variant": {k: v.to_dict() for k, v in r.by_variant.items()},
@@ -75,6 +75,10 @@ def _cell(s: Summary | None, key: str, ci_key: str, fmt: str) -> str:
     return f"{v:{fmt}} [{lo:{fmt}}, {hi:{fmt}}]"
 
 
+def _paper(p, key: str, fmt: str) -> str:
+    return "--" if p is None else f"{getattr(p, key):{fmt}}"
+
+
 def tracking_markdown(results: TrackingResults, header: dict, plots: list[str]) -> str:
     """The report: table 1 ours vs paper, then per family, per variant, failure reasons and the plots."""
     ci = int(round(100 * header["config"]["ci_level"]))
@@ -86,6 +90,9 @@ def tracking_markdown(results: TrackingResults, header: dict, plots: list[str]) 
     out.append(
         f"- JC bundle: `{jc['path']}` (iteration {jc['iteration']})" if jc else "- JC bundle: none (JC rows not run)"
     )
+    teacher = header["checkpoints"].get("teacher")
+    if teacher:
+        out.append(f"- Teacher bundle: `{teacher['path']}` (iteration {teacher['iteration']}), in the last row")
     fams = ", ".join(f"{k} {v}" for k, v in sorted(Counter(results.families).items()))
     out += [
         f"- Motions: {', '.join(header['motions'])} (split `{header['split']}`): {len(results.clips)} clips ({fams})",
@@ -99,9 +106,10 @@ def tracking_markdown(results: TrackingResults, header: dict, plots: list[str]) 
     for r in results.rows:
         p, s = r.row.paper, r.overall
         out.append(
-            f"| {r.row.label} | {r.row.points} | {_cell(s, 'success_rate', 'success_ci', '.1f')} | {p.success_rate:.1f} "
-            f"| {_cell(s, 'pos_err_cm', 'pos_err_ci', '.2f')} | {p.pos_err_cm:.2f} "
-            f"| {_cell(s, 'vel_err', 'vel_err_ci', '.3f')} | {p.vel_err:.3f} |"
+            f"| {r.row.label} | {r.row.points} | {_cell(s, 'success_rate', 'success_ci', '.1f')} "
+            f"| {_paper(p, 'success_rate', '.1f')} | {_cell(s, 'pos_err_cm', 'pos_err_ci', '.2f')} "
+            f"| {_paper(p, 'pos_err_cm', '.2f')} | {_cell(s, 'vel_err', 'vel_err_ci', '.3f')} "
+            f"| {_paper(p, 'vel_err', '.3f')} |"
         )
     out += ["", "## Per motion family", ""]
     families = sorted(set(results.families))

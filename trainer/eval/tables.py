@@ -7,8 +7,9 @@ from dataclasses import dataclass
 from anybody_studio.editor.mask_modes import FIXED_MASK_MODES
 from anybody_studio.robot import facts as F
 
-#: Policies a table-1 row runs: the KP5 encoder, or the JC encoder with / without the anchor-position goal term.
-POLICIES = ("kp", "jc", "jc_no_anchor")
+#: Policies a table-1 row runs: the KP5 encoder, the JC encoder with / without the anchor-position goal term, or
+#: the stage-1a teacher (an extra row, not in the paper: the ceiling its students are distilled from).
+POLICIES = ("kp", "jc", "jc_no_anchor", "teacher")
 ALL_KP5 = tuple(True for _ in F.KP5)
 
 
@@ -36,7 +37,8 @@ class TrackingRow:
     """One of :data:`POLICIES`."""
     variants: tuple[tuple[str, tuple[bool, ...]], ...]
     """(name, KP5 visibility) per variant; the row averages its variants clip by clip (single wrist: L and R)."""
-    paper: PaperTracking
+    paper: PaperTracking | None
+    """None for a row the paper does not have."""
 
     def poi(self, variant: int) -> tuple[bool, ...]:
         """The bodies whose errors count: the commanded keypoints (all five KP5 bodies for JC rows)."""
@@ -78,6 +80,11 @@ TRACKING_ROWS: tuple[TrackingRow, ...] = (
         (("jc_no_anchor", ALL_KP5),),
         PaperTracking(99.1, 16.98, 0.378),
     ),
+)
+
+#: Run after table 1's rows when a teacher bundle is given: the privileged teacher on the same clips.
+TEACHER_ROW = TrackingRow(
+    "teacher", "Teacher (stage 1a; not in the paper)", "--", "teacher", (("teacher", ALL_KP5),), None
 )
 
 

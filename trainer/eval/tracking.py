@@ -22,7 +22,7 @@ from anybody_studio.robot import facts as F
 from trainer.config import DomainRandConfig, EnvConfig
 from trainer.eval.metrics import EpisodeResult, Summary, average_variants, poi_tick_errors, summarize, summarize_episode
 from trainer.eval.recorder import FirstEpisodeRecorder, first_reasons
-from trainer.eval.tables import POLICIES, TRACKING_ROWS, TrackingRow
+from trainer.eval.tables import POLICIES, TEACHER_ROW, TRACKING_ROWS, TrackingRow
 from trainer.motion_library import MotionLibrary
 from trainer.tracking_env import TrackingEnv
 
@@ -82,39 +82,53 @@ class EpisodeRecord:
 
 
 class Policies:
-    """The networks of the rows: KP5 policy, and the JC policy (with / without the anchor term) when given."""
+    """The networks of the rows: KP5 policy, the JC policy (with / without the anchor term) and the teacher when
+    given."""
 
-    def __init__(self, kp: Bundle, jc: Bundle | None, device):
+    def __init__(self, kp: Bundle, jc: Bundle | None, device, teacher: Bundle | None = None):
         self.kp = KeypointPolicy.from_bundle(kp, device)
         self.jc = JointCommandPolicy.from_bundle(jc, device) if jc is not None else None
+        self.teacher = teacher.build("teacher", device).eval() if teacher is not None else None
+        self.teacher_residual = teacher is not None and bool(teacher.metadata.get("residual_actions", True))
         self.action_scale = torch.as_tensor(kp.action_scale, dtype=torch.float32, device=device)
         self.action_offset = torch.as_tensor(kp.action_offset, dtype=torch.float32, device=device)
 
+    @property
+    def available(self) -> set[str]:
+        """The :data:`~trainer.eval.tables.POLICIES` these networks can run."""
+        return {"kp"} | ({"jc", "jc_no_anchor"} if self.jc else set()) | ({"teacher"} if self.teacher else set())
+
     @torch.inference_mode()
-    def actions(self, obs, kind: torch.Tensor) -> torch.Tensor:
-        """(N, 29) raw actions; ``kind`` (N,) indexes :data:`~trainer.eval.tables.POLICIES` per env
-        (0: KP5, 1: JC, 2: JC with the anchor-position goal term zeroed)."""
+    def actions(self, obs, kind: torch.Tensor, reference_joint_pos: torch.Tensor) -> torch.Tensor:
+        """(N, 29) absolute (default-relative) actions; ``kind`` (N,) indexes
+        :data:`~trainer.eval.tables.POLICIES` per env (0: KP5, 1: JC, 2: JC with the anchor-position goal term
+        zeroed, 3: teacher, whose residual on the reference joints is converted to the absolute action)."""
         out = torch.zeros(kind.shape[0], F.NUM_JOINTS, device=kind.device)
         kp = (kind == 0).nonzero().squeeze(-1)
         if len(kp):
             out[kp] = self.kp(obs["kp_tokens"][kp], obs["kp_visible"][kp], obs["proprio"][kp])[0]
-        jc = (kind >= 1).nonzero().squeeze(-1)
+        jc = ((kind == 1) | (kind == 2)).nonzero().squeeze(-1)
         if len(jc):
             jc_obs = obs["jc"][jc].clone()
             jc_obs[kind[jc] == 2, ANCHOR_POS_SLICE] = 0.0
             out[jc] = self.jc(jc_obs)[0]
+        te = (kind == 3).nonzero().squeeze(-1)
+        if len(te):
+            out[te] = self.teacher(obs["actor"][te])
+            if self.teacher_residual:
+                out[te] += (reference_joint_pos[te] - self.action_offset) / self.action_scale
         return out
 
 
-def plan_episodes(rows: tuple[TrackingRow, ...], lib: MotionLibrary, with_jc: bool) -> list[Episode]:
-    """Every (row, variant, clip), longest clips first (so a batch's envs finish together)."""
+def plan_episodes(rows: tuple[TrackingRow, ...], lib: MotionLibrary, available: set[str]) -> list[Episode]:
+    """Every (row, variant, clip) whose policy is ``available``, longest clips first (so a batch's envs finish
+    together)."""
     order = sorted(range(lib.num_clips), key=lambda c: (-int(lib.length[c]), lib.names[c]))
     out = []
     for c in order:
         for r, row in enumerate(rows):
-            if row.policy != "kp" and not with_jc:
-                continue
-            out.extend(Episode(r, v, c) for v in range(len(row.variants)))
+            if row.policy in available:
+                out.extend(Episode(r, v, c) for v in range(len(row.variants)))
     return out
 
 
@@ -132,7 +146,7 @@ def run_batch(
     obs = env.restart(clip, torch.zeros_like(clip))
     rec = FirstEpisodeRecorder(n)
     while not rec.all_done:
-        action = policies.actions(obs, kind)
+        action = policies.actions(obs, kind, env.reference().joint_pos)
         obs, _, done, extras = env.step(action, targets=policies.action_offset + policies.action_scale * action)
         st, ref = extras["state"], extras["reference"]
         pos, vel = poi_tick_errors(
@@ -160,7 +174,7 @@ class RowResult:
 
     row: TrackingRow
     overall: Summary | None
-    """None when the row was not run (no JC policy)."""
+    """None when the row was not run (no JC policy / no teacher)."""
     by_family: dict[str, Summary]
     by_variant: dict[str, Summary]
 
@@ -209,16 +223,20 @@ def evaluate_tracking(
     cfg: TrackingEvalConfig = TrackingEvalConfig(),
     rows: tuple[TrackingRow, ...] = TRACKING_ROWS,
     progress=None,
+    teacher_bundle: Bundle | None = None,
 ) -> TrackingResults:
-    """Run table 1. ``progress(done_episodes, total)`` is called after each batch."""
+    """Run table 1 (and the teacher's row after it when ``teacher_bundle`` is given). ``progress(done_episodes,
+    total)`` is called after each batch."""
     t0 = time.time()
     lib = MotionLibrary(clips, device=cfg.device)
-    episodes = plan_episodes(rows, lib, jc_bundle is not None)
+    policies = Policies(kp_bundle, jc_bundle, cfg.device, teacher_bundle)
+    if teacher_bundle is not None:
+        rows = (*rows, TEACHER_ROW)
+    episodes = plan_episodes(rows, lib, policies.available)
     num_envs = min(cfg.batch_size, len(episodes))
     longest_s = float(lib.length.max()) * F.CONTROL_DT + 1.0
     env_cfg = eval_env_config(num_envs, longest_s, cfg.num_threads)
     env = TrackingEnv(env_cfg, lib, seed=cfg.seed, device=cfg.device)
-    policies = Policies(kp_bundle, jc_bundle, cfg.device)
     records: list[EpisodeRecord] = []
     try:
         for start in range(0, len(episodes), num_envs):
