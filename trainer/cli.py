@@ -44,6 +44,9 @@ class StageArgs:
     """cpu (native mujoco backend) or cuda (mujoco_warp backend)."""
     num_envs: int | None = None
     """Parallel envs (default: the preset's)."""
+    steps_per_env: int | None = None
+    """Control ticks each env collects per iteration (default: the preset's, 24); samples per iteration =
+    envs x this; the minibatch count stays the preset's, so minibatches grow with it."""
     seed: int = 0
     """Seed of envs, sampling and network initialisation."""
     domain_rand: bool = True
@@ -88,6 +91,10 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         cfg = scale_schedule(cfg, stage, args.iterations)
     if args.num_envs is not None:
         cfg = cfg.replace(env=dataclasses.replace(cfg.env, num_envs=args.num_envs))
+    if args.steps_per_env is not None:
+        if args.steps_per_env < 1:
+            raise ValueError("--steps-per-env must be at least 1")
+        cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, num_steps_per_env=args.steps_per_env))
     if not args.domain_rand:
         cfg = cfg.replace(
             env=dataclasses.replace(cfg.env, domain_rand=dataclasses.replace(cfg.env.domain_rand, enabled=False))

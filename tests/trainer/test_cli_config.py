@@ -40,3 +40,16 @@ def test_command_line_switches_reach_the_config():
     explicit = resolve_config(Stage3Args(preset="cpu", lr_schedule="adaptive", critic_lr=1e-3), "stage3")
     assert explicit.stage3_critic_lr == 1e-3  # kept, so that Stage3 refuses it with a clear error
     assert resolve_config(TeacherArgs(critic_warmup=80), "teacher").teacher_init_critic_warmup == 80
+
+
+def test_steps_per_env_sets_the_rollout_length_of_every_ppo_stage():
+    from trainer.cli import Stage3Args, TeacherArgs, resolve_config
+    from trainer.distributed import DistInfo
+    from trainer.stage1_teacher import rsl_rl_config
+
+    cfg = resolve_config(TeacherArgs(steps_per_env=96), "teacher")
+    assert cfg.ppo.num_steps_per_env == 96 and rsl_rl_config(cfg, DistInfo())["num_steps_per_env"] == 96
+    assert resolve_config(Stage3Args(steps_per_env=48), "stage3").ppo.num_steps_per_env == 48
+    assert resolve_config(Stage3Args(), "stage3").ppo.num_steps_per_env == train_config("cpu").ppo.num_steps_per_env
+    with pytest.raises(ValueError, match="--steps-per-env must be at least 1"):
+        resolve_config(Stage3Args(steps_per_env=0), "stage3")
