@@ -143,6 +143,15 @@ class SegmentSampler:
         rate = torch.where(seen, total / count.clamp_min(1), self.failure)
         self.failure = torch.where(seen, self.decay * self.failure + (1 - self.decay) * rate, self.failure)
 
+    def summary(self) -> dict[str, float]:
+        """``sampler/mean_failure``: the segments' failure rates averaged with equal weight, i.e. the estimated
+        failure rate of a uniformly drawn start (comparable across runs and warm starts, unlike the logged
+        episodes, which this sampler steers to hard segments); ``sampler/top_decile_share``: the sampling
+        probability held by the 10 % most-failing segments (how concentrated the draws are)."""
+        top = max(1, len(self.failure) // 10)
+        share = self.probabilities().sort(descending=True).values[:top].sum()
+        return {"sampler/mean_failure": float(self.failure.mean()), "sampler/top_decile_share": float(share)}
+
     def state_dict(self) -> dict:
         return {"failure": self.failure.clone()}
 

@@ -186,6 +186,7 @@ class TeacherStage(Stage):
         out["policy/lr"] = float(self.alg.learning_rate)
         out["policy/action_std"] = float(self.alg.actor.output_std.detach().mean())
         out["policy/actor_frozen"] = float(frozen)
+        out.update(self.env.sampler.summary())
         return out
 
     # -- bundles -------------------------------------------------------------------------------

@@ -1,3 +1,4 @@
+import pytest
 import torch
 
 from trainer.motion_library import MotionLibrary, SegmentSampler
@@ -26,7 +27,10 @@ def test_sampler_favours_failing_segments():
     assert ((frame >= 0) & (frame < lib.length[clip])).all()
     assert (s.bin_index[seg] * 50 <= frame).all()
     # episodes that started in segment 5 (clip 1) all failed, everything else succeeded
+    assert s.summary() == {"sampler/mean_failure": 0.0, "sampler/top_decile_share": 0.125}  # uniform: 1 of 8
     s.update(torch.arange(8), torch.tensor([False] * 5 + [True] + [False] * 2))
+    assert s.summary()["sampler/mean_failure"] == 1 / 8
+    assert s.summary()["sampler/top_decile_share"] == pytest.approx(0.9 + 0.1 / 8)
     p = s.probabilities()
     assert p[5] > 0.9 and torch.isclose(p.sum(), torch.tensor(1.0))
     clip, _, seg = s.sample(2000)

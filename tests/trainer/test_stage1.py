@@ -28,7 +28,7 @@ def teacher_run(tmp_path_factory, small_corpus):
 def test_tiny_teacher_writes_events_status_and_bundles(teacher_run):
     st = _status(teacher_run)
     assert st["state"] == "finished" and st["iteration"] == st["total"] == 3
-    assert {"reward/anchor_pos", "loss/surrogate", "perf/collect_s"} <= set(st["metrics"])
+    assert {"reward/anchor_pos", "loss/surrogate", "perf/collect_s", "sampler/mean_failure"} <= set(st["metrics"])
     assert list((teacher_run / "events").glob("events.out.tfevents.*"))
     final = load_bundle(teacher_run / "final.pt")
     assert final.stage == "teacher" and final.iteration == 3 and not final.extra_state
