@@ -167,3 +167,19 @@ def test_the_teacher_residual_is_executed_on_the_reference_joints(eval_corpus, t
             torch.testing.assert_close(targets, expected, atol=1e-5, rtol=0)
     finally:
         env.close()
+
+
+def test_rows_selects_what_runs(eval_corpus, tiny_kp5_bundle, tmp_path, capsys):
+    out = tmp_path / "out"
+    base = ["tracking", "--checkpoint", str(tiny_kp5_bundle), "--motions", str(eval_corpus), "--out", str(out),
+            "--num-threads", "1", "--bootstrap", "20", "--max-clips", "1"]  # fmt: skip
+    teacher = str(_zero_teacher(tmp_path / "t.pt"))
+    assert main([*base, "--rows", "teacher", "torso", "--teacher", teacher]) == 0
+    data = json.loads((out / "tracking.json").read_text())
+    assert [r["key"] for r in data["rows"]] == ["torso", "teacher"] and len(data["episodes"]) == 2
+    assert main([*base, "--rows", "full", "--teacher", teacher]) == 0  # the teacher is not selected: not run
+    assert [r["key"] for r in json.loads((out / "tracking.json").read_text())["rows"]] == ["full"]
+    assert main([*base, "--rows", "fullbody"]) == 2
+    assert "unknown row(s) fullbody; the rows are full, upper" in capsys.readouterr().err
+    assert main([*base, "--rows", "teacher"]) == 2
+    assert "the teacher row needs --teacher BUNDLE" in capsys.readouterr().err

@@ -49,6 +49,9 @@ class TrackingArgs:
     """A stage-1a teacher bundle: adds its row (privileged, not in the paper) after table 1's."""
     split: str = "val"
     """Which clips: val (held out), train or all (manifest split; files without a manifest count as train)."""
+    rows: tuple[str, ...] = ()
+    """Run only these rows, by key: full, upper, wrists, single_wrist, torso, ankles, jc_privileged,
+    jc_no_privileged, teacher (default: every row whose policy is given)."""
     max_clips: int | None = None
     """Evaluate only the first N clips by name (quick runs)."""
     seed: int = 0
@@ -70,16 +73,19 @@ class TrackingArgs:
         from trainer.eval.plots import plot_error_over_time, plot_modes
         from trainer.eval.report import tracking_json, tracking_markdown, write_json
         from trainer.eval.series import write_series
+        from trainer.eval.tables import select_rows
         from trainer.eval.tracking import TrackingEvalConfig, evaluate_tracking
 
         if self.max_clips is not None and self.max_clips < 1:
             raise ValueError("--max-clips must be at least 1")
+        rows = select_rows(self.rows, with_teacher=self.teacher is not None)
         kp = load_bundle(self.checkpoint)
         if not kp.has("kp_encoder"):
             raise BundleError(f"{self.checkpoint} is a {kp.stage} bundle without a KP5 encoder")
         jc_path = self.jc if self.jc is not None else (self.checkpoint if kp.has("jc_encoder") else None)
         jc = load_bundle(jc_path) if jc_path is not None else None
-        teacher = load_bundle(self.teacher) if self.teacher is not None else None
+        run_teacher = self.teacher is not None and (not self.rows or "teacher" in self.rows)
+        teacher = load_bundle(self.teacher) if run_teacher else None
         if teacher is not None and not teacher.has("teacher"):
             raise BundleError(f"{self.teacher} is a {teacher.stage} bundle, not a teacher")
         motions = list(self.motions) or [str(p) for p in default_motions()]
@@ -87,7 +93,7 @@ class TrackingArgs:
         if self.max_clips is not None:
             clips = clips[: self.max_clips]
         cfg = TrackingEvalConfig(self.seed, self.batch_size, self.num_threads, self.bootstrap, 0.95, self.device)
-        results = evaluate_tracking(kp, clips, jc, cfg, progress=_progress("tracking"), teacher_bundle=teacher)
+        results = evaluate_tracking(kp, clips, jc, cfg, rows, _progress("tracking"), teacher_bundle=teacher)
         header = {
             "checkpoints": {"kp5": _bundle_info(self.checkpoint, kp)}
             | ({"jc": _bundle_info(jc_path, jc)} if jc is not None else {})

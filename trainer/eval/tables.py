@@ -88,6 +88,19 @@ TEACHER_ROW = TrackingRow(
 )
 
 
+def select_rows(keys: tuple[str, ...], with_teacher: bool) -> tuple[TrackingRow, ...]:
+    """Table 1's rows with these keys, in the table's order (all for no keys); the teacher row is added by
+    :func:`~trainer.eval.tracking.evaluate_tracking` when its bundle is given. Unknown keys, or the teacher's
+    without a teacher bundle, are a ValueError."""
+    known = [r.key for r in TRACKING_ROWS] + [TEACHER_ROW.key]
+    unknown = [k for k in keys if k not in known]
+    if unknown:
+        raise ValueError(f"unknown row(s) {', '.join(unknown)}; the rows are {', '.join(known)}")
+    if TEACHER_ROW.key in keys and not with_teacher:
+        raise ValueError("the teacher row needs --teacher BUNDLE")
+    return tuple(r for r in TRACKING_ROWS if not keys or r.key in keys)
+
+
 @dataclass(frozen=True)
 class TaskRow:
     """A table-2 row: a task (and obstacle family) with the paper's success rates w/o and w/ stage 3."""
