@@ -146,7 +146,8 @@ class SegmentSampler:
     def summary(self) -> dict[str, float]:
         """``sampler/mean_failure``: the segments' failure rates averaged with equal weight, i.e. the estimated
         failure rate of a uniformly drawn start (comparable across runs and warm starts, unlike the logged
-        episodes, which this sampler steers to hard segments); ``sampler/top_decile_share``: the sampling
+        episodes, which this sampler steers to hard segments; a segment not yet visited counts as 0, so it
+        rises over a fresh sampler's first hundreds of iterations); ``sampler/top_decile_share``: the sampling
         probability held by the 10 % most-failing segments (how concentrated the draws are)."""
         top = max(1, len(self.failure) // 10)
         share = self.probabilities().sort(descending=True).values[:top].sum()
