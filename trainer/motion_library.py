@@ -95,8 +95,11 @@ class SegmentSampler:
     """Failure-weighted sampling of (clip, start frame).
 
     Each clip is cut into segments of ``bin_frames``; a segment's failure rate is an exponential moving
-    average of episode outcomes started in it. Sampling probability is a mix of the normalised failure
-    rates and a uniform share, so every segment keeps being visited.
+    average of the outcomes of episodes started in it, one step per update that saw it, bias-corrected like
+    Adam's moments (divided by the EMA's total weight ``1 - decay^visits``) so that a rarely visited segment's
+    estimate is its observed rate, not a value shrunk toward 0 by how seldom it was drawn. A segment never
+    visited takes the mean estimate of the visited ones. Sampling probability is a mix of the normalised
+    estimates and a uniform share, so every segment keeps being visited.
     """
 
     def __init__(self, lib: MotionLibrary, bin_frames: int, uniform: float, decay: float, generator: torch.Generator):
@@ -109,13 +112,25 @@ class SegmentSampler:
         """(num_clips,) segment id of each clip's first segment."""
         self.bin_index = torch.arange(len(self.bin_clip), device=lib.device) - first[self.bin_clip]
         self.failure = torch.zeros(len(self.bin_clip), device=lib.device)
+        """The EMA accumulators (biased toward 0 by their start; see :meth:`estimates`)."""
+        self.weight = torch.zeros(len(self.bin_clip), device=lib.device)
+        """Each accumulator's total weight, ``1 - decay^visits`` (0: never visited)."""
         self.uniform = uniform
         self.decay = decay
         self.generator = generator
 
+    def estimates(self) -> torch.Tensor:
+        """(num_segments,) bias-corrected failure rates; unvisited segments get the visited ones' mean."""
+        seen = self.weight > 0
+        if not seen.any():
+            return torch.zeros_like(self.failure)
+        rate = self.failure / self.weight.clamp_min(1e-12)
+        return torch.where(seen, rate, rate[seen].mean())
+
     def probabilities(self) -> torch.Tensor:
         n = len(self.failure)
-        fail = self.failure / self.failure.sum() if self.failure.sum() > 0 else torch.full_like(self.failure, 1 / n)
+        est = self.estimates()
+        fail = est / est.sum() if est.sum() > 0 else torch.full_like(est, 1 / n)
         return (1 - self.uniform) * fail + self.uniform / n
 
     def sample(self, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -140,25 +155,29 @@ class SegmentSampler:
         total = torch.zeros_like(self.failure).index_add_(0, segments, failed.float())
         count = torch.zeros_like(self.failure).index_add_(0, segments, torch.ones_like(failed, dtype=torch.float))
         seen = count > 0
-        rate = torch.where(seen, total / count.clamp_min(1), self.failure)
-        self.failure = torch.where(seen, self.decay * self.failure + (1 - self.decay) * rate, self.failure)
+        rate = total / count.clamp_min(1)
+        d = self.decay
+        self.failure = torch.where(seen, d * self.failure + (1 - d) * rate, self.failure)
+        self.weight = torch.where(seen, d * self.weight + (1 - d), self.weight)
 
     def summary(self) -> dict[str, float]:
-        """``sampler/mean_failure``: the segments' failure rates averaged with equal weight, i.e. the estimated
-        failure rate of a uniformly drawn start (comparable across runs and warm starts, unlike the logged
-        episodes, which this sampler steers to hard segments; a segment not yet visited counts as 0, so it
-        rises over a fresh sampler's first hundreds of iterations); ``sampler/top_decile_share``: the sampling
-        probability held by the 10 % most-failing segments (how concentrated the draws are)."""
+        """``sampler/mean_failure``: the segments' estimated failure rates averaged with equal weight, i.e. the
+        estimated failure rate of a uniformly drawn start (comparable across runs and warm starts, unlike the
+        logged episodes, which this sampler steers to hard segments); ``sampler/top_decile_share``: the
+        sampling probability held by the 10 % most-failing segments (how concentrated the draws are)."""
         top = max(1, len(self.failure) // 10)
         share = self.probabilities().sort(descending=True).values[:top].sum()
-        return {"sampler/mean_failure": float(self.failure.mean()), "sampler/top_decile_share": float(share)}
+        return {"sampler/mean_failure": float(self.estimates().mean()), "sampler/top_decile_share": float(share)}
 
     def state_dict(self) -> dict:
-        return {"failure": self.failure.clone()}
+        return {"failure": self.failure.clone(), "weight": self.weight.clone()}
 
     def load_state_dict(self, d: dict) -> None:
+        """A state of another corpus (other segment count) is ignored; one saved before the bias correction
+        (no ``weight``) is taken as converged (weight 1)."""
         if d["failure"].shape == self.failure.shape:
             self.failure = d["failure"].to(self.failure.device)
+            self.weight = d.get("weight", torch.ones_like(d["failure"])).to(self.failure.device)
 
 
 def resolve_motion_paths(motions: Sequence[str | Path]) -> list[Path]:

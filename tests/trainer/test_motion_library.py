@@ -36,3 +36,25 @@ def test_sampler_favours_failing_segments():
     clip, _, seg = s.sample(2000)
     assert (seg == 5).float().mean() > 0.85
     assert (clip == 1).float().mean() > 0.85
+
+
+def test_a_rarely_visited_failing_segment_is_not_shrunk_toward_zero():
+    lib = MotionLibrary([standing_clip(4.0), swaying_clip(4.0)])
+    s = SegmentSampler(lib, bin_frames=50, uniform=0.1, decay=0.99, generator=torch.Generator().manual_seed(0))
+    for _ in range(200):  # segment 1 is drawn often and fails a quarter of the time
+        s.update(torch.tensor([1, 1, 1, 1]), torch.tensor([True, False, False, False]))
+    s.update(torch.tensor([0, 2]), torch.tensor([True, False]))  # segment 0: one visit, failed; 2: one, succeeded
+    est = s.estimates()
+    assert est[0] == pytest.approx(1.0) and est[2] == pytest.approx(0.0) and est[1] == pytest.approx(0.25)
+    unvisited = est[3:]  # the visited segments' mean
+    torch.testing.assert_close(unvisited, torch.full_like(unvisited, (1.0 + 0.25 + 0.0) / 3))
+    p = s.probabilities()
+    assert p[0] > p[1] > p[2]  # without the correction segment 0 (EMA 0.01) would sit far below segment 1
+    assert s.summary()["sampler/mean_failure"] == pytest.approx(float(est.mean()))
+    # a state saved before the correction (no weights) loads as converged estimates
+    old = SegmentSampler(lib, bin_frames=50, uniform=0.1, decay=0.99, generator=torch.Generator())
+    old.load_state_dict({"failure": torch.linspace(0, 0.7, 8)})
+    torch.testing.assert_close(old.estimates(), torch.linspace(0, 0.7, 8))
+    again = SegmentSampler(lib, bin_frames=50, uniform=0.1, decay=0.99, generator=torch.Generator())
+    again.load_state_dict(s.state_dict())
+    torch.testing.assert_close(again.estimates(), est)
