@@ -173,11 +173,12 @@ class SegmentSampler:
         return {"failure": self.failure.clone(), "weight": self.weight.clone()}
 
     def load_state_dict(self, d: dict) -> None:
-        """A state of another corpus (other segment count) is ignored; one saved before the bias correction
-        (no ``weight``) is taken as converged (weight 1)."""
-        if d["failure"].shape == self.failure.shape:
+        """A state of another corpus (other segment count) is ignored, and so is one saved before the bias
+        correction (no ``weight``: its values mix failure rates with visit counts); the sampler then starts
+        afresh, which the correction makes quick (one visit gives a segment its estimate)."""
+        if d["failure"].shape == self.failure.shape and "weight" in d:
             self.failure = d["failure"].to(self.failure.device)
-            self.weight = d.get("weight", torch.ones_like(d["failure"])).to(self.failure.device)
+            self.weight = d["weight"].to(self.failure.device)
 
 
 def resolve_motion_paths(motions: Sequence[str | Path]) -> list[Path]:

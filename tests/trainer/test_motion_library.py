@@ -51,10 +51,10 @@ def test_a_rarely_visited_failing_segment_is_not_shrunk_toward_zero():
     p = s.probabilities()
     assert p[0] > p[1] > p[2]  # without the correction segment 0 (EMA 0.01) would sit far below segment 1
     assert s.summary()["sampler/mean_failure"] == pytest.approx(float(est.mean()))
-    # a state saved before the correction (no weights) loads as converged estimates
+    # a state saved before the correction (no weights) is dropped: the sampler starts afresh
     old = SegmentSampler(lib, bin_frames=50, uniform=0.1, decay=0.99, generator=torch.Generator())
     old.load_state_dict({"failure": torch.linspace(0, 0.7, 8)})
-    torch.testing.assert_close(old.estimates(), torch.linspace(0, 0.7, 8))
+    assert (old.estimates() == 0).all() and (old.weight == 0).all()
     again = SegmentSampler(lib, bin_frames=50, uniform=0.1, decay=0.99, generator=torch.Generator())
     again.load_state_dict(s.state_dict())
     torch.testing.assert_close(again.estimates(), est)
