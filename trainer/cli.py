@@ -95,6 +95,13 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         if args.steps_per_env < 1:
             raise ValueError("--steps-per-env must be at least 1")
         cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, num_steps_per_env=args.steps_per_env))
+    joint_weight = getattr(args, "joint_pos_reward", None)
+    if joint_weight is not None:
+        if joint_weight < 0:
+            raise ValueError("--joint-pos-reward must be at least 0")
+        rewards = cfg.env.rewards
+        rewards = dataclasses.replace(rewards, joint_pos=(joint_weight, rewards.joint_pos[1]))
+        cfg = cfg.replace(env=dataclasses.replace(cfg.env, rewards=rewards))
     if not args.domain_rand:
         cfg = cfg.replace(
             env=dataclasses.replace(cfg.env, domain_rand=dataclasses.replace(cfg.env.domain_rand, enabled=False))
@@ -151,6 +158,9 @@ class TeacherArgs(WarmStartArgs):
     """Run folder (status.json, checkpoints/, events/, final.pt)."""
     critic_warmup: int | None = None
     """With --init: iterations with the warm actor frozen while the fresh critic learns (default: the preset's)."""
+    joint_pos_reward: float | None = None
+    """Weight of the joint-angle tracking reward (not in the paper; default: the preset's, 1.0 in cpu, 0 in
+    paper; 0 turns it off)."""
 
     def run(self) -> int:
         from trainer.motion_library import MotionLibrary

@@ -46,6 +46,7 @@ class Pose:
     body_quat_w: torch.Tensor  # (N, 30, 4)
     body_lin_vel_w: torch.Tensor  # (N, 30, 3)
     body_ang_vel_w: torch.Tensor  # (N, 30, 3)
+    joint_pos: torch.Tensor | None = None  # (N, 29); the joint term is left out when either side lacks it
 
 
 def kernel(err_sq: torch.Tensor, sigma: float) -> torch.Tensor:
@@ -92,7 +93,7 @@ def tracking_errors(robot: Pose, ref: Pose) -> dict[str, torch.Tensor]:
     t = TRACK_IDS
     e = EXT_BODY_IDS
     r_ext, f_ext = extension_points(robot), extension_points(ref)
-    return {
+    errors = {
         "anchor_pos": (robot.body_pos_w[:, a] - ref.body_pos_w[:, a]).square().sum(-1),
         "anchor_ori": quat_error_angle(robot.body_quat_w[:, a], ref.body_quat_w[:, a]).square(),
         "anchor_lin_vel": (robot.body_lin_vel_w[:, a] - ref.body_lin_vel_w[:, a]).square().sum(-1),
@@ -107,6 +108,9 @@ def tracking_errors(robot: Pose, ref: Pose) -> dict[str, torch.Tensor]:
         "ext_ang_vel": _sq(robot.body_ang_vel_w[:, e], ref.body_ang_vel_w[:, e]),
         "ext_lin_vel": _sq(extension_point_velocities(robot), extension_point_velocities(ref)),
     }
+    if robot.joint_pos is not None and ref.joint_pos is not None:
+        errors["joint_pos"] = (robot.joint_pos - ref.joint_pos).square().mean(-1)
+    return errors
 
 
 def penalty_costs(

@@ -40,7 +40,7 @@ def reference_frame(ref: ReferenceFrames) -> ReferenceFrame:
 
 
 def _pose(x) -> Pose:
-    return Pose(x.body_pos_w, x.body_quat_w, x.body_lin_vel_w, x.body_ang_vel_w)
+    return Pose(x.body_pos_w, x.body_quat_w, x.body_lin_vel_w, x.body_ang_vel_w, x.joint_pos)
 
 
 class TrackingEnv(VecEnv):
@@ -144,7 +144,7 @@ class TrackingEnv(VecEnv):
             "time_outs": time_out,
             "log": {f"reward/{k}": v.mean() for k, v in terms.items()},
             "termination": {k: v for k, v in term.items()},
-            "tracking_error": {k: e.sqrt() for k, e in errors.items() if k in ("anchor_pos", "body_pos")},
+            "tracking_error": {k: e.sqrt() for k, e in errors.items() if k in ("anchor_pos", "body_pos", "joint_pos")},
             # this tick's robot state and reference, before any env was reset (evaluation reads the final tick)
             "state": state,
             "reference": ref,

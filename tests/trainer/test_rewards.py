@@ -63,6 +63,26 @@ def test_one_body_offset_averages_over_the_fourteen(ref):
     assert errs["anchor_pos"].item() == 0
 
 
+def test_joint_term_averages_the_squared_joint_errors_and_is_off_in_the_paper_preset(ref):
+    from trainer.config import train_config
+
+    joints = torch.zeros(1, F.NUM_JOINTS)
+    robot = Pose(*(t.clone() for t in (ref.body_pos_w, ref.body_quat_w, ref.body_lin_vel_w, ref.body_ang_vel_w)))
+    robot.joint_pos = joints.clone()
+    robot.joint_pos[0, F.JOINT_NAMES.index("left_hip_yaw_joint")] = 0.58  # twisted about a straight leg
+    target = Pose(ref.body_pos_w, ref.body_quat_w, ref.body_lin_vel_w, ref.body_ang_vel_w, joints)
+    errs = tracking_errors(robot, target)
+    assert errs["joint_pos"].item() == pytest.approx(0.58**2 / F.NUM_JOINTS, rel=1e-5)
+    assert "joint_pos" not in tracking_errors(_copy(ref), ref)  # poses without joints: no joint term
+    costs = _zero_costs()
+    _, paper = total_reward(train_config("paper").env.rewards, errs, costs, dt=0.02)
+    _, cpu = total_reward(train_config("cpu").env.rewards, errs, costs, dt=0.02)
+    assert paper["joint_pos"].item() == 0.0
+    w, sigma = train_config("cpu").env.rewards.joint_pos
+    assert w > 0
+    assert cpu["joint_pos"].item() == pytest.approx(0.02 * w * math.exp(-(0.58**2 / F.NUM_JOINTS) / sigma**2))
+
+
 def test_orientation_error_is_the_rotation_angle(ref):
     robot = _copy(ref)
     q = _yaw(0.3)
