@@ -1,6 +1,7 @@
 """Each env's first episode, including the tick that ends it; later episodes are ignored."""
 
 import numpy as np
+import pytest
 import torch
 
 from trainer.eval.recorder import FirstEpisodeRecorder, first_reasons
@@ -24,3 +25,13 @@ def test_first_episodes_only_with_their_ending_tick():
 def test_first_reason_follows_the_termination_order():
     term = {"nan": torch.tensor([False, True, False]), "anchor_height": torch.tensor([True, True, False])}
     assert first_reasons(term, 3) == ["anchor_height", "nan", ""]
+
+
+def test_per_env_vectors_are_recorded_row_by_row():
+    rec = FirstEpisodeRecorder(2)
+    for tick in range(2):
+        rec.record(q=np.array([[tick, 0.0, 1.0], [tick, 2.0, 3.0]]))
+        rec.end(np.array([tick == 0, True]), np.zeros(2, bool), ["", ""])
+    assert rec.series(0, "q").tolist() == [[0.0, 0.0, 1.0]] and rec.series(1, "q").shape == (1, 3)
+    with pytest.raises(ValueError, match="expected \\(2, ...\\)"):
+        rec.record(q=np.zeros((3, 3)))

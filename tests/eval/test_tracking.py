@@ -118,17 +118,21 @@ def test_bad_input_fails_with_a_one_line_reason(eval_corpus, tiny_kp5_bundle, tm
     assert err.startswith("error:") and len(err.strip().splitlines()) == 1
 
 
-def _zero_teacher(path, residual: bool = True):
-    """A tiny teacher whose action is zero: with residual actions it commands the reference joints."""
+def _zero_teacher(path, residual: bool = True, bias: dict[str, float] | None = None):
+    """A tiny teacher whose action is zero (plus a constant ``bias`` per joint name, in action units): with
+    residual actions it commands the reference joints."""
     from anybody_studio.policy.bundle import Bundle
     from anybody_studio.policy.config import policy_config
     from anybody_studio.policy.networks import TeacherActor
+    from anybody_studio.robot import facts as F
 
     cfg = policy_config("tiny")
     teacher = TeacherActor(cfg)
     with torch.no_grad():
         teacher.net[-1].weight.zero_()
         teacher.net[-1].bias.zero_()
+        for name, value in (bias or {}).items():
+            teacher.net[-1].bias[F.JOINT_NAMES.index(name)] = value
     bundle = Bundle.from_modules("teacher", cfg, {"teacher": teacher}, metadata={"residual_actions": residual})
     return save_bundle(bundle, path)
 
@@ -183,3 +187,19 @@ def test_rows_selects_what_runs(eval_corpus, tiny_kp5_bundle, tmp_path, capsys):
     assert "unknown row(s) fullbody; the rows are full, upper" in capsys.readouterr().err
     assert main([*base, "--rows", "teacher"]) == 2
     assert "the teacher row needs --teacher BUNDLE" in capsys.readouterr().err
+
+
+def test_a_steady_joint_offset_shows_as_the_rows_worst_joint(eval_corpus, tiny_kp5_bundle, tmp_path):
+    out = tmp_path / "out"
+    base = ["tracking", "--checkpoint", str(tiny_kp5_bundle), "--motions", str(eval_corpus), "--out", str(out),
+            "--num-threads", "1", "--bootstrap", "20", "--rows", "teacher", "--teacher"]  # fmt: skip
+    errors = {}
+    for name, bias in (("zero", {}), ("rolled", {"right_wrist_roll_joint": 2.0})):
+        assert main([*base, str(_zero_teacher(tmp_path / f"{name}.pt", bias=bias))]) == 0
+        errors[name] = json.loads((out / "tracking.json").read_text())["rows"][0]["joint_error"]
+    rolled = errors["rolled"]["per_joint"]
+    worst = max(rolled, key=lambda n: rolled[n]["rms"])
+    assert worst == "right_wrist_roll_joint" and rolled[worst]["mean"] > 0.3  # 2 x 0.44 rad commanded
+    assert errors["zero"]["per_joint"][worst]["rms"] < 0.1
+    assert errors["rolled"]["rms_rad"] > errors["zero"]["rms_rad"]
+    assert "| Teacher (stage 1a; not in the paper) | " in (out / "tracking.md").read_text().split("Joint-angle")[1]

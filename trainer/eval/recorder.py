@@ -18,7 +18,7 @@ def first_reasons(termination: dict[str, torch.Tensor], num_envs: int) -> list[s
 class FirstEpisodeRecorder:
     """Collects per-tick values of every env until its first episode ends.
 
-    Call :meth:`record` once per tick with (N,) arrays, then :meth:`end` with that tick's done flags. A tick is
+    Call :meth:`record` once per tick with (N, ...) arrays, then :meth:`end` with that tick's done flags. A tick is
     recorded only for envs still in their first episode; the tick that ends an episode is recorded.
     """
 
@@ -36,8 +36,8 @@ class FirstEpisodeRecorder:
 
     def record(self, **values: np.ndarray) -> None:
         for k, v in values.items():
-            if np.shape(v) != (self.num_envs,):
-                raise ValueError(f"{k}: expected ({self.num_envs},) values, got {np.shape(v)}")
+            if np.shape(v)[:1] != (self.num_envs,):
+                raise ValueError(f"{k}: expected ({self.num_envs}, ...) values, got {np.shape(v)}")
         self._ticks.append({k: np.asarray(v, float).copy() for k, v in values.items()})
         self._alive.append(self.active.copy())
 
@@ -50,7 +50,7 @@ class FirstEpisodeRecorder:
         self.active &= ~closing
 
     def series(self, env: int, key: str) -> np.ndarray:
-        """The recorded values of ``key`` for ``env``'s first episode, one per tick it lived."""
+        """The recorded values of ``key`` for ``env``'s first episode, one (row) per tick it lived."""
         if not self._ticks:
             return np.zeros(0)
         values = np.stack([t[key][env] for t in self._ticks])

@@ -8,6 +8,7 @@ from collections import Counter
 from pathlib import Path
 
 from anybody_studio.atomic_io import atomic_write_text
+from trainer.eval.joint_errors import joint_error_markdown
 from trainer.eval.metrics import Summary
 from trainer.eval.tracking import TrackingResults
 
@@ -38,6 +39,7 @@ def tracking_json(results: TrackingResults, header: dict) -> dict:
                 "ours": r.overall.to_dict() if r.overall else None,
                 "by_family": {k: v.to_dict() for k, v in r.by_family.items()},
                 "by_variant": {k: v.to_dict() for k, v in r.by_variant.items()},
+                "joint_error": r.joint_errors.to_dict() if r.joint_errors else None,
             }
         )
     episodes = []
@@ -148,7 +150,9 @@ def tracking_markdown(results: TrackingResults, header: dict, plots: list[str]) 
         reasons = Counter(x.result.reason for x in recs if not x.result.success)
         text = ", ".join(f"{k} {v}" for k, v in sorted(reasons.items())) or "-"
         out.append(f"| {r.row.label} | {len(recs)} | {sum(reasons.values())} | {text} |")
-    out += ["", "## Plots", ""]
+    out.append("")
+    out += joint_error_markdown([(r.row.label, r.joint_errors) for r in results.rows if r.joint_errors])
+    out += ["## Plots", ""]
     out += [f"![{p}]({p})" for p in plots]
     out += ["", f"Wall time: {results.seconds:.1f} s.", ""]
     return "\n".join(out)

@@ -20,6 +20,7 @@ from anybody_studio.policy.bundle import Bundle
 from anybody_studio.policy.deployed import JointCommandPolicy, KeypointPolicy
 from anybody_studio.robot import facts as F
 from trainer.config import DomainRandConfig, EnvConfig
+from trainer.eval.joint_errors import JointErrorSums
 from trainer.eval.metrics import EpisodeResult, Summary, average_variants, poi_tick_errors, summarize, summarize_episode
 from trainer.eval.recorder import FirstEpisodeRecorder, first_reasons
 from trainer.eval.tables import POLICIES, TEACHER_ROW, TRACKING_ROWS, TrackingRow
@@ -74,11 +75,12 @@ class Episode:
 
 @dataclass
 class EpisodeRecord:
-    """A finished episode with its per-tick POI position error (cm) for the plots."""
+    """A finished episode with its per-tick POI position error (cm) for the plots and its joint offsets."""
 
     episode: Episode
     result: EpisodeResult
     pos_err_cm_series: np.ndarray
+    joint_errors: JointErrorSums
 
 
 class Policies:
@@ -156,7 +158,7 @@ def run_batch(
             ref.body_lin_vel_w[:, KP5_IDS].cpu().numpy(),
             poi,
         )
-        rec.record(pos=pos, vel=vel)
+        rec.record(pos=pos, vel=vel, joint=(st.joint_pos - ref.joint_pos).cpu().numpy())
         done_np = done.bool().cpu().numpy()
         terminated = done_np & ~extras["time_outs"].cpu().numpy()
         rec.end(done_np, terminated, first_reasons(extras["termination"], n))
@@ -164,7 +166,7 @@ def run_batch(
     for i, e in enumerate(episodes):
         pos, vel = rec.series(i, "pos"), rec.series(i, "vel")
         result = summarize_episode(pos, vel, bool(rec.terminated[i]), rec.reason[i])
-        out.append(EpisodeRecord(e, result, 100.0 * pos))
+        out.append(EpisodeRecord(e, result, 100.0 * pos, JointErrorSums.of_series(rec.series(i, "joint"))))
     return out
 
 
@@ -177,6 +179,8 @@ class RowResult:
     """None when the row was not run (no JC policy / no teacher)."""
     by_family: dict[str, Summary]
     by_variant: dict[str, Summary]
+    joint_errors: JointErrorSums | None = None
+    """The row's episodes' joint offsets, pooled over their ticks."""
 
 
 @dataclass
@@ -213,7 +217,8 @@ def _summaries(
                 [e.success for e in eps], [e.pos_err_cm for e in eps], [e.vel_err for e in eps],
                 rng=rng, resamples=cfg.bootstrap, level=cfg.ci_level,
             )  # fmt: skip
-    return RowResult(row, summary(list(range(len(clips)))), by_family, by_variant)
+    joints = JointErrorSums.pooled([r.joint_errors for r in recs])
+    return RowResult(row, summary(list(range(len(clips)))), by_family, by_variant, joints)
 
 
 def evaluate_tracking(
