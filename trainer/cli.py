@@ -95,6 +95,11 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         if args.steps_per_env < 1:
             raise ValueError("--steps-per-env must be at least 1")
         cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, num_steps_per_env=args.steps_per_env))
+    entropy = getattr(args, "entropy_coef", None)
+    if entropy is not None:
+        if entropy < 0:
+            raise ValueError("--entropy-coef must be at least 0")
+        cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, entropy_coef=entropy))
     joint_weight = getattr(args, "joint_pos_reward", None)
     if joint_weight is not None:
         if joint_weight < 0:
@@ -158,6 +163,9 @@ class TeacherArgs(WarmStartArgs):
     """Run folder (status.json, checkpoints/, events/, final.pt)."""
     critic_warmup: int | None = None
     """With --init: iterations with the warm actor frozen while the fresh critic learns (default: the preset's)."""
+    entropy_coef: float | None = None
+    """PPO entropy bonus (default: the preset's, 0.005). Adam moves the action std by about lr per step along
+    any gradient that stays one-signed, so on small batches the bonus alone can keep raising the std."""
     joint_pos_reward: float | None = None
     """Weight of the joint-angle tracking reward (not in the paper; default: the preset's, 1.0 in cpu, 0 in
     paper; 0 turns it off)."""

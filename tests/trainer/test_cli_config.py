@@ -42,6 +42,10 @@ def test_command_line_switches_reach_the_config():
     assert resolve_config(TeacherArgs(critic_warmup=80), "teacher").teacher_init_critic_warmup == 80
     assert resolve_config(TeacherArgs(joint_pos_reward=0.0), "teacher").env.rewards.joint_pos == (0.0, 0.3)
     assert resolve_config(TeacherArgs(preset="paper", joint_pos_reward=2.0), "teacher").env.rewards.joint_pos[0] == 2
+    assert resolve_config(TeacherArgs(entropy_coef=0.0), "teacher").ppo.entropy_coef == 0.0
+    assert resolve_config(TeacherArgs(), "teacher").ppo.entropy_coef == 0.005
+    with pytest.raises(ValueError, match="entropy-coef"):
+        resolve_config(TeacherArgs(entropy_coef=-0.1), "teacher")
     with pytest.raises(ValueError, match="joint-pos-reward"):
         resolve_config(TeacherArgs(joint_pos_reward=-1.0), "teacher")
 
