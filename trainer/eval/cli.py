@@ -1,6 +1,7 @@
 """``anybody-eval``: the paper's tables, reproduced on held-out motions.
 
     anybody-eval tracking --checkpoint runs/kp5/final.pt --jc runs/jc/final.pt --motions motions/synthetic --out eval/t1
+    anybody-eval survival --checkpoint runs/kp5/final.pt --teacher runs/teacher/final.pt --split all --out eval/s
     anybody-eval tasks --checkpoint runs/kp5/final.pt --stage3 runs/reach/final.pt runs/writing/final.pt --out eval/t2
     anybody-eval studio --checkpoint runs/kp5/final.pt --out eval/studio
 
@@ -31,6 +32,42 @@ def _progress(label: str):
         print(f"[{label}] {done}/{total} episodes", file=sys.stderr, flush=True)
 
     return report
+
+
+def _row_policies(args):
+    """The selected table-1 rows and the bundles they need: (rows, kp, jc path, jc, teacher or None)."""
+    from trainer.eval.tables import select_rows
+
+    rows = select_rows(args.rows, with_teacher=args.teacher is not None)
+    kp = load_bundle(args.checkpoint)
+    if not kp.has("kp_encoder"):
+        raise BundleError(f"{args.checkpoint} is a {kp.stage} bundle without a KP5 encoder")
+    jc_path = args.jc if args.jc is not None else (args.checkpoint if kp.has("jc_encoder") else None)
+    jc = load_bundle(jc_path) if jc_path is not None else None
+    run_teacher = args.teacher is not None and (not args.rows or "teacher" in args.rows)
+    teacher = load_bundle(args.teacher) if run_teacher else None
+    if teacher is not None and not teacher.has("teacher"):
+        raise BundleError(f"{args.teacher} is a {teacher.stage} bundle, not a teacher")
+    return rows, kp, jc_path, jc, teacher
+
+
+def _clips(args):
+    """(motion paths, clips of the split sorted by name, the first --max-clips of them)."""
+    from trainer.corpus import default_motions, load_corpus
+
+    if args.max_clips is not None and args.max_clips < 1:
+        raise ValueError("--max-clips must be at least 1")
+    motions = list(args.motions) or [str(p) for p in default_motions()]
+    clips = sorted(load_corpus(motions, args.split), key=lambda c: c.name)
+    return motions, clips[: args.max_clips] if args.max_clips is not None else clips
+
+
+def _checkpoints(args, kp, jc_path, jc, teacher) -> dict:
+    return (
+        {"kp5": _bundle_info(args.checkpoint, kp)}
+        | ({"jc": _bundle_info(jc_path, jc)} if jc is not None else {})
+        | ({"teacher": _bundle_info(args.teacher, teacher)} if teacher is not None else {})
+    )
 
 
 @dataclass(frozen=True)
@@ -69,35 +106,17 @@ class TrackingArgs:
 
     def run(self) -> int:
         from anybody_studio.atomic_io import atomic_write_text
-        from trainer.corpus import default_motions, load_corpus
         from trainer.eval.plots import plot_error_over_time, plot_modes
         from trainer.eval.report import tracking_json, tracking_markdown, write_json
         from trainer.eval.series import write_series
-        from trainer.eval.tables import select_rows
         from trainer.eval.tracking import TrackingEvalConfig, evaluate_tracking
 
-        if self.max_clips is not None and self.max_clips < 1:
-            raise ValueError("--max-clips must be at least 1")
-        rows = select_rows(self.rows, with_teacher=self.teacher is not None)
-        kp = load_bundle(self.checkpoint)
-        if not kp.has("kp_encoder"):
-            raise BundleError(f"{self.checkpoint} is a {kp.stage} bundle without a KP5 encoder")
-        jc_path = self.jc if self.jc is not None else (self.checkpoint if kp.has("jc_encoder") else None)
-        jc = load_bundle(jc_path) if jc_path is not None else None
-        run_teacher = self.teacher is not None and (not self.rows or "teacher" in self.rows)
-        teacher = load_bundle(self.teacher) if run_teacher else None
-        if teacher is not None and not teacher.has("teacher"):
-            raise BundleError(f"{self.teacher} is a {teacher.stage} bundle, not a teacher")
-        motions = list(self.motions) or [str(p) for p in default_motions()]
-        clips = sorted(load_corpus(motions, self.split), key=lambda c: c.name)
-        if self.max_clips is not None:
-            clips = clips[: self.max_clips]
+        rows, kp, jc_path, jc, teacher = _row_policies(self)
+        motions, clips = _clips(self)
         cfg = TrackingEvalConfig(self.seed, self.batch_size, self.num_threads, self.bootstrap, 0.95, self.device)
         results = evaluate_tracking(kp, clips, jc, cfg, rows, _progress("tracking"), teacher_bundle=teacher)
         header = {
-            "checkpoints": {"kp5": _bundle_info(self.checkpoint, kp)}
-            | ({"jc": _bundle_info(jc_path, jc)} if jc is not None else {})
-            | ({"teacher": _bundle_info(self.teacher, teacher)} if teacher is not None else {}),
+            "checkpoints": _checkpoints(self, kp, jc_path, jc, teacher),
             "motions": motions,
             "split": self.split,
             "config": dataclasses.asdict(cfg),
@@ -111,6 +130,59 @@ class TrackingArgs:
         write_series(self.out / "tracking_series.npz", results)
         atomic_write_text(self.out / "tracking.md", tracking_markdown(results, header, plots))
         print(f"wrote {self.out / 'tracking.md'}")
+        return 0
+
+
+@dataclass(frozen=True)
+class SurvivalArgs:
+    """Survival from many starts (not in the paper): windows started every few seconds of every clip."""
+
+    checkpoint: Path
+    """The stage-2 KP5 bundle (kp_encoder + decoder)."""
+    out: Path
+    """Folder for survival.md and survival.json."""
+    motions: tuple[str, ...] = ()
+    """Motion files or folders (default: the shipped synthetic corpus)."""
+    jc: Path | None = None
+    """The stage-1 JC bundle for the JC rows (default: the KP5 bundle's JC encoder when it has one)."""
+    teacher: Path | None = None
+    """A stage-1a teacher bundle: adds its row."""
+    split: str = "val"
+    """Which clips: val, train or all."""
+    rows: tuple[str, ...] = ()
+    """Run only these rows, by key (as in ``tracking``; default: every row whose policy is given)."""
+    max_clips: int | None = None
+    """Only the first N clips by name."""
+    every: float = 1.0
+    """Seconds between window starts."""
+    window: float = 3.0
+    """Window length (s)."""
+    seed: int = 0
+    """Seed of the env."""
+    batch_size: int = 256
+    """Most envs stepped at once."""
+    num_threads: int = 0
+    """Physics worker threads (0: all cores)."""
+    device: str = "cpu"
+    """Torch device of the env and the networks."""
+
+    def run(self) -> int:
+        from anybody_studio.atomic_io import atomic_write_text
+        from trainer.eval.report import clean_json, write_json
+        from trainer.eval.survival import SurvivalConfig, evaluate_survival, survival_json, survival_markdown
+
+        if self.every <= 0 or self.window <= 0:
+            raise ValueError("--every and --window must be positive")
+        rows, kp, jc_path, jc, teacher = _row_policies(self)
+        motions, clips = _clips(self)
+        cfg = SurvivalConfig(self.every, self.window, self.seed, self.batch_size, self.num_threads, self.device)
+        results, seconds = evaluate_survival(kp, clips, rows, cfg, jc, teacher, _progress("survival"))
+        header = {"checkpoints": _checkpoints(self, kp, jc_path, jc, teacher), "motions": motions,
+                  "split": self.split, "config": dataclasses.asdict(cfg)}  # fmt: skip
+        self.out.mkdir(parents=True, exist_ok=True)
+        write_json(self.out / "survival.json", clean_json(survival_json(results, header)))
+        atomic_write_text(self.out / "survival.md", survival_markdown(results, header, seconds))
+        print(f"wrote {self.out / 'survival.md'}")
         return 0
 
 
@@ -207,7 +279,7 @@ class StudioArgs:
         return 0
 
 
-COMMANDS = {"tracking": TrackingArgs, "tasks": TasksArgs, "studio": StudioArgs}
+COMMANDS = {"tracking": TrackingArgs, "survival": SurvivalArgs, "tasks": TasksArgs, "studio": StudioArgs}
 
 
 def main(argv: list[str] | None = None) -> int:

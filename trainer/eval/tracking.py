@@ -66,11 +66,12 @@ def eval_env_config(num_envs: int, episode_length_s: float, num_threads: int = 0
 
 @dataclass(frozen=True)
 class Episode:
-    """What one env plays: a row's variant on a clip."""
+    """What one env plays: a row's variant on a clip, from ``frame`` (the clip's start for table 1)."""
 
     row: int
     variant: int
     clip: int
+    frame: int = 0
 
 
 @dataclass
@@ -145,7 +146,7 @@ def run_batch(
     env.kp_visible = torch.tensor([rows[e.row].variants[e.variant][1] for e in padded], device=dev)
     poi = np.array([rows[e.row].poi(e.variant) for e in padded], bool)
     clip = torch.tensor([e.clip for e in padded], device=dev)
-    obs = env.restart(clip, torch.zeros_like(clip))
+    obs = env.restart(clip, torch.tensor([e.frame for e in padded], device=dev))
     rec = FirstEpisodeRecorder(n)
     while not rec.all_done:
         action = policies.actions(obs, kind, env.reference().joint_pos)
