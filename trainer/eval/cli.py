@@ -71,13 +71,13 @@ def _checkpoints(args, kp, jc_path, jc, teacher) -> dict:
 
 
 @dataclass(frozen=True)
-class TrackingArgs:
-    """Table 1: every keypoint command mode with the KP5 bundle, and the JC reference rows."""
+class RowEvalArgs:
+    """Options of the evaluations that run table 1's rows on motion clips."""
 
     checkpoint: Path
     """The stage-2 KP5 bundle (kp_encoder + decoder)."""
     out: Path
-    """Folder for tracking.md, tracking.json, tracking_series.npz and the PNG plots."""
+    """Output folder (the files each command writes: docs/evaluation.md)."""
     motions: tuple[str, ...] = ()
     """Motion files or folders (default: the shipped synthetic corpus)."""
     jc: Path | None = None
@@ -92,17 +92,23 @@ class TrackingArgs:
     max_clips: int | None = None
     """Evaluate only the first N clips by name (quick runs)."""
     seed: int = 0
-    """Seed of the env and of the bootstrap."""
+    """Seed of the env (and of the bootstrap)."""
     batch_size: int = 256
     """Most envs stepped at once."""
     num_threads: int = 0
     """Physics worker threads (0: all cores)."""
+    device: str = "cpu"
+    """Torch device of the env and the networks."""
+
+
+@dataclass(frozen=True)
+class TrackingArgs(RowEvalArgs):
+    """Table 1: every keypoint command mode with the KP5 bundle, and the JC reference rows."""
+
     bootstrap: int = 1000
     """Bootstrap resamples of the confidence intervals."""
     plot_clips: int = 3
     """Clips in the error-over-time plot."""
-    device: str = "cpu"
-    """Torch device of the env and the networks."""
 
     def run(self) -> int:
         from anybody_studio.atomic_io import atomic_write_text
@@ -134,37 +140,13 @@ class TrackingArgs:
 
 
 @dataclass(frozen=True)
-class SurvivalArgs:
+class SurvivalArgs(RowEvalArgs):
     """Survival from many starts (not in the paper): windows started every few seconds of every clip."""
 
-    checkpoint: Path
-    """The stage-2 KP5 bundle (kp_encoder + decoder)."""
-    out: Path
-    """Folder for survival.md and survival.json."""
-    motions: tuple[str, ...] = ()
-    """Motion files or folders (default: the shipped synthetic corpus)."""
-    jc: Path | None = None
-    """The stage-1 JC bundle for the JC rows (default: the KP5 bundle's JC encoder when it has one)."""
-    teacher: Path | None = None
-    """A stage-1a teacher bundle: adds its row."""
-    split: str = "val"
-    """Which clips: val, train or all."""
-    rows: tuple[str, ...] = ()
-    """Run only these rows, by key (as in ``tracking``; default: every row whose policy is given)."""
-    max_clips: int | None = None
-    """Only the first N clips by name."""
     every: float = 1.0
     """Seconds between window starts."""
     window: float = 3.0
     """Window length (s)."""
-    seed: int = 0
-    """Seed of the env."""
-    batch_size: int = 256
-    """Most envs stepped at once."""
-    num_threads: int = 0
-    """Physics worker threads (0: all cores)."""
-    device: str = "cpu"
-    """Torch device of the env and the networks."""
 
     def run(self) -> int:
         from anybody_studio.atomic_io import atomic_write_text
