@@ -167,8 +167,7 @@ class TeacherArgs(WarmStartArgs):
     """PPO entropy bonus (default: the preset's, 0.005). Adam moves the action std by about lr per step along
     any gradient that stays one-signed, so on small batches the bonus alone can keep raising the std."""
     joint_pos_reward: float | None = None
-    """Weight of the joint-angle tracking reward (not in the paper; default: the preset's, 1.0 in cpu, 0 in
-    paper; 0 turns it off)."""
+    """Weight of the joint-angle tracking reward (not in the paper; default: the preset's, 0 in every preset)."""
 
     def run(self) -> int:
         from trainer.motion_library import MotionLibrary

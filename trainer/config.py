@@ -38,8 +38,9 @@ class RewardConfig:
     """(weight, sigma) world-frame linear velocities of the extension points."""
     joint_pos: tuple[float, float] = (0.0, 0.30)
     """(weight, sigma) joint angles against the reference's (rad, averaged over the 29 joints). Not in table
-    A.2 (off here); the cpu preset turns it on: the body terms barely see a joint twisted about a straight limb
-    (hip yaw, waist yaw, wrist roll), and short runs left such joints 0.5-1 rad off (docs/training.md, run 7)."""
+    A.2, off in every preset (``--joint-pos-reward W`` turns it on): the body terms barely see a joint twisted
+    about a straight limb (hip yaw, waist yaw, wrist roll), and our short runs left such joints 0.5-1 rad off;
+    at weight 1 it did not measurably help within 850 iterations (docs/training.md, run 7)."""
     undesired_contacts: float = -0.05
     """Per body other than feet/wrists whose contact force exceeds 1 N."""
     action_rate: float = -0.10
@@ -234,7 +235,7 @@ def _cpu() -> TrainConfig:
         stage3_lr_schedule="fixed",
         stage3_prior_kl=0.3,
         stage3_critic_lr=1e-3,
-        env=EnvConfig(num_envs=256, rewards=RewardConfig(joint_pos=(1.0, 0.30))),
+        env=EnvConfig(num_envs=256),
         # 6k samples per iteration make the KL noisy: the adaptive schedule collapses the lr on 2 cores, a fixed
         # 3e-4 learns (measured; see docs/training.md).
         # and a smaller initial action noise keeps the arms from tripping the end-effector termination at once.

@@ -63,7 +63,7 @@ def test_one_body_offset_averages_over_the_fourteen(ref):
     assert errs["anchor_pos"].item() == 0
 
 
-def test_joint_term_averages_the_squared_joint_errors_and_is_off_in_the_paper_preset(ref):
+def test_joint_term_averages_the_squared_joint_errors_and_is_off_in_the_presets(ref):
     from trainer.config import train_config
 
     joints = torch.zeros(1, F.NUM_JOINTS)
@@ -75,12 +75,11 @@ def test_joint_term_averages_the_squared_joint_errors_and_is_off_in_the_paper_pr
     assert errs["joint_pos"].item() == pytest.approx(0.58**2 / F.NUM_JOINTS, rel=1e-5)
     assert "joint_pos" not in tracking_errors(_copy(ref), ref)  # poses without joints: no joint term
     costs = _zero_costs()
-    _, paper = total_reward(train_config("paper").env.rewards, errs, costs, dt=0.02)
-    _, cpu = total_reward(train_config("cpu").env.rewards, errs, costs, dt=0.02)
-    assert paper["joint_pos"].item() == 0.0
-    w, sigma = train_config("cpu").env.rewards.joint_pos
-    assert w > 0
-    assert cpu["joint_pos"].item() == pytest.approx(0.02 * w * math.exp(-(0.58**2 / F.NUM_JOINTS) / sigma**2))
+    for preset in ("paper", "cpu"):
+        assert total_reward(train_config(preset).env.rewards, errs, costs, dt=0.02)[1]["joint_pos"].item() == 0.0
+    w, sigma = 1.0, 0.3
+    _, on = total_reward(RewardConfig(joint_pos=(w, sigma)), errs, costs, dt=0.02)
+    assert on["joint_pos"].item() == pytest.approx(0.02 * w * math.exp(-(0.58**2 / F.NUM_JOINTS) / sigma**2))
 
 
 def test_orientation_error_is_the_rotation_angle(ref):
