@@ -100,12 +100,11 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         if entropy < 0:
             raise ValueError("--entropy-coef must be at least 0")
         cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, entropy_coef=entropy))
-    joint_weight = getattr(args, "joint_pos_reward", None)
-    if joint_weight is not None:
-        if joint_weight < 0:
-            raise ValueError("--joint-pos-reward must be at least 0")
-        rewards = cfg.env.rewards
-        rewards = dataclasses.replace(rewards, joint_pos=(joint_weight, rewards.joint_pos[1]))
+    joint = getattr(args, "joint_pos_reward", None)
+    if joint is not None:
+        if joint[0] < 0 or joint[1] <= 0:
+            raise ValueError("--joint-pos-reward needs a weight of at least 0 and a positive sigma")
+        rewards = dataclasses.replace(cfg.env.rewards, joint_pos=tuple(joint))
         cfg = cfg.replace(env=dataclasses.replace(cfg.env, rewards=rewards))
     if not args.domain_rand:
         cfg = cfg.replace(
@@ -166,8 +165,9 @@ class TeacherArgs(WarmStartArgs):
     entropy_coef: float | None = None
     """PPO entropy bonus (default: the preset's, 0.005). Adam moves the action std by about lr per step along
     any gradient that stays one-signed, so on small batches the bonus alone can keep raising the std."""
-    joint_pos_reward: float | None = None
-    """Weight of the joint-angle tracking reward (not in the paper; default: the preset's, 0 in every preset)."""
+    joint_pos_reward: tuple[float, float] | None = None
+    """WEIGHT SIGMA of the joint-angle tracking reward (not in the paper; default: the preset's, off in every
+    preset, sigma 0.3 rad); e.g. ``--joint-pos-reward 1 0.3``."""
 
     def run(self) -> int:
         from trainer.motion_library import MotionLibrary

@@ -38,9 +38,9 @@ class RewardConfig:
     """(weight, sigma) world-frame linear velocities of the extension points."""
     joint_pos: tuple[float, float] = (0.0, 0.30)
     """(weight, sigma) joint angles against the reference's (rad, averaged over the 29 joints). Not in table
-    A.2, off in every preset (``--joint-pos-reward W`` turns it on): the body terms barely see a joint twisted
-    about a straight limb (hip yaw, waist yaw, wrist roll), and our short runs left such joints 0.5-1 rad off;
-    at weight 1 it did not measurably help within 850 iterations (docs/training.md, run 7)."""
+    A.2, off in every preset (``--joint-pos-reward W SIGMA`` turns it on): the body terms barely see a joint
+    twisted about a straight limb (hip yaw, waist yaw, wrist roll), and our short runs left such joints 0.5-1
+    rad off; at weight 1 it did not measurably help within 850 iterations (docs/training.md, run 7)."""
     undesired_contacts: float = -0.05
     """Per body other than feet/wrists whose contact force exceeds 1 N."""
     action_rate: float = -0.10

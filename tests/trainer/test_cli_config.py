@@ -40,14 +40,19 @@ def test_command_line_switches_reach_the_config():
     explicit = resolve_config(Stage3Args(preset="cpu", lr_schedule="adaptive", critic_lr=1e-3), "stage3")
     assert explicit.stage3_critic_lr == 1e-3  # kept, so that Stage3 refuses it with a clear error
     assert resolve_config(TeacherArgs(critic_warmup=80), "teacher").teacher_init_critic_warmup == 80
-    assert resolve_config(TeacherArgs(joint_pos_reward=1.0), "teacher").env.rewards.joint_pos == (1.0, 0.3)
-    assert resolve_config(TeacherArgs(preset="paper", joint_pos_reward=2.0), "teacher").env.rewards.joint_pos[0] == 2
+    assert resolve_config(TeacherArgs(joint_pos_reward=(1.0, 0.3)), "teacher").env.rewards.joint_pos == (1.0, 0.3)
+    assert resolve_config(TeacherArgs(preset="paper", joint_pos_reward=(10, 1)), "teacher").env.rewards.joint_pos == (
+        10,
+        1,
+    )
     assert resolve_config(TeacherArgs(entropy_coef=0.0), "teacher").ppo.entropy_coef == 0.0
     assert resolve_config(TeacherArgs(), "teacher").ppo.entropy_coef == 0.005
     with pytest.raises(ValueError, match="entropy-coef"):
         resolve_config(TeacherArgs(entropy_coef=-0.1), "teacher")
     with pytest.raises(ValueError, match="joint-pos-reward"):
-        resolve_config(TeacherArgs(joint_pos_reward=-1.0), "teacher")
+        resolve_config(TeacherArgs(joint_pos_reward=(-1.0, 0.3)), "teacher")
+    with pytest.raises(ValueError, match="positive sigma"):
+        resolve_config(TeacherArgs(joint_pos_reward=(1.0, 0.0)), "teacher")
 
 
 def test_steps_per_env_sets_the_rollout_length_of_every_ppo_stage():
