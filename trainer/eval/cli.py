@@ -92,7 +92,7 @@ class RowEvalArgs:
     max_clips: int | None = None
     """Evaluate only the first N clips by name (quick runs)."""
     seed: int = 0
-    """Seed of the env (and of the bootstrap)."""
+    """Seed of the env (and, in tracking, of the bootstrap)."""
     batch_size: int = 256
     """Most envs stepped at once."""
     num_threads: int = 0
