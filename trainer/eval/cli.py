@@ -62,6 +62,11 @@ def _clips(args):
     return motions, clips[: args.max_clips] if args.max_clips is not None else clips
 
 
+def _run_config(args) -> dict:
+    """The options every evaluation run shares (``trainer.eval.run_config.EvalRunConfig``)."""
+    return {"seed": args.seed, "batch_size": args.batch_size, "num_threads": args.num_threads, "device": args.device}
+
+
 def _checkpoints(args, kp, jc_path, jc, teacher) -> dict:
     return (
         {"kp5": _bundle_info(args.checkpoint, kp)}
@@ -119,7 +124,7 @@ class TrackingArgs(RowEvalArgs):
 
         rows, kp, jc_path, jc, teacher = _row_policies(self)
         motions, clips = _clips(self)
-        cfg = TrackingEvalConfig(self.seed, self.batch_size, self.num_threads, self.bootstrap, 0.95, self.device)
+        cfg = TrackingEvalConfig(**_run_config(self), bootstrap=self.bootstrap)
         results = evaluate_tracking(kp, clips, jc, cfg, rows, _progress("tracking"), teacher_bundle=teacher)
         header = {
             "checkpoints": _checkpoints(self, kp, jc_path, jc, teacher),
@@ -157,7 +162,7 @@ class SurvivalArgs(RowEvalArgs):
             raise ValueError("--every and --window must be positive")
         rows, kp, jc_path, jc, teacher = _row_policies(self)
         motions, clips = _clips(self)
-        cfg = SurvivalConfig(self.every, self.window, self.seed, self.batch_size, self.num_threads, self.device)
+        cfg = SurvivalConfig(**_run_config(self), every_s=self.every, window_s=self.window)
         results, seconds = evaluate_survival(kp, clips, rows, cfg, jc, teacher, _progress("survival"))
         header = {"checkpoints": _checkpoints(self, kp, jc_path, jc, teacher), "motions": motions,
                   "split": self.split, "config": dataclasses.asdict(cfg)}  # fmt: skip
@@ -209,8 +214,7 @@ class TasksArgs:
             if b.stage != "residual" or not b.has("corrector"):
                 raise BundleError(f"{path} is a {b.stage} bundle, not a stage-3 residual bundle")
             finetuned.append((str(path), b))
-        cfg = TaskEvalConfig(self.episodes, self.seed, self.batch_size, self.num_threads, self.bootstrap, 0.95,
-                             self.device)  # fmt: skip
+        cfg = TaskEvalConfig(**_run_config(self), episodes=self.episodes, bootstrap=self.bootstrap)
 
         def progress(row: str, column: str) -> None:
             print(f"[tasks] {row}: {column.replace('_', ' ')} done", file=sys.stderr, flush=True)

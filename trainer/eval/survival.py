@@ -18,22 +18,19 @@ import numpy as np
 from anybody_studio.motion.clip import MotionClip
 from anybody_studio.policy.bundle import Bundle
 from anybody_studio.robot import facts as F
+from trainer.eval.run_config import EvalRunConfig
 from trainer.eval.tables import TEACHER_ROW, TrackingRow
 from trainer.eval.tracking import Episode, EpisodeRecord, Policies, eval_env_config, run_batch
 from trainer.motion_library import MotionLibrary
 from trainer.tracking_env import TrackingEnv
 
 
-@dataclass(frozen=True)
-class SurvivalConfig:
+@dataclass(frozen=True, kw_only=True)
+class SurvivalConfig(EvalRunConfig):
     every_s: float = 1.0
     """Seconds between window starts."""
     window_s: float = 3.0
     """Length of a window (s); a window also ends at its clip's end."""
-    seed: int = 0
-    batch_size: int = 256
-    num_threads: int = 0
-    device: str = "cpu"
 
 
 def window_starts(lengths: Sequence[int], every: int, window: int) -> list[tuple[int, int]]:

@@ -27,6 +27,7 @@ from anybody_studio.policy.deployed import KeypointPolicy
 from trainer.config import DomainRandConfig, EnvConfig
 from trainer.eval.metrics import bootstrap_ci, finite_mean
 from trainer.eval.recorder import FirstEpisodeRecorder, first_reasons
+from trainer.eval.run_config import BootstrapConfig
 from trainer.eval.tables import TASK_ROWS, TaskRow
 from trainer.eval.task_metrics import TaskEpisode, score_task_episode
 from trainer.stage3_policy import unpack_policy_obs
@@ -35,22 +36,12 @@ from trainer.stage3_policy import unpack_policy_obs
 WITHOUT, WITH = "without_rl", "with_rl"
 
 
-@dataclass(frozen=True)
-class TaskEvalConfig:
+@dataclass(frozen=True, kw_only=True)
+class TaskEvalConfig(BootstrapConfig):
     """How table 2 is run."""
 
     episodes: int = 200
     """Episodes per row and policy."""
-    seed: int = 0
-    """Seed of the task envs and of the bootstrap."""
-    batch_size: int = 256
-    """Most envs stepped at once."""
-    num_threads: int = 0
-    """Physics worker threads (0: all cores)."""
-    bootstrap: int = 1000
-    """Bootstrap resamples."""
-    ci_level: float = 0.95
-    device: str = "cpu"
 
 
 def task_env_config(num_envs: int, num_threads: int = 0) -> EnvConfig:

@@ -23,6 +23,7 @@ from trainer.config import DomainRandConfig, EnvConfig
 from trainer.eval.joint_errors import JointErrorSums
 from trainer.eval.metrics import EpisodeResult, Summary, average_variants, poi_tick_errors, summarize, summarize_episode
 from trainer.eval.recorder import FirstEpisodeRecorder, first_reasons
+from trainer.eval.run_config import BootstrapConfig
 from trainer.eval.tables import POLICIES, TEACHER_ROW, TRACKING_ROWS, TrackingRow
 from trainer.motion_library import MotionLibrary
 from trainer.tracking_env import TrackingEnv
@@ -32,22 +33,9 @@ KP5_IDS = [F.body_index(b) for b in F.KP5_BODIES]
 ANCHOR_POS_SLICE = L.GOAL_SLICES["anchor_pos"]
 
 
-@dataclass(frozen=True)
-class TrackingEvalConfig:
+@dataclass(frozen=True, kw_only=True)
+class TrackingEvalConfig(BootstrapConfig):
     """How table 1 is run."""
-
-    seed: int = 0
-    """Seed of the env and of the bootstrap."""
-    batch_size: int = 256
-    """Most envs stepped at once."""
-    num_threads: int = 0
-    """Physics worker threads (0: all cores)."""
-    bootstrap: int = 1000
-    """Bootstrap resamples for the confidence intervals."""
-    ci_level: float = 0.95
-    """Confidence level of the intervals."""
-    device: str = "cpu"
-    """Torch device of the env and the networks."""
 
 
 def eval_env_config(num_envs: int, episode_length_s: float, num_threads: int = 0) -> EnvConfig:
