@@ -106,6 +106,11 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
             raise ValueError("--joint-pos-reward needs a weight of at least 0 and a positive sigma")
         rewards = dataclasses.replace(cfg.env.rewards, joint_pos=tuple(joint))
         cfg = cfg.replace(env=dataclasses.replace(cfg.env, rewards=rewards))
+    power = getattr(args, "sampling_power", None)
+    if power is not None:
+        if power <= 0:
+            raise ValueError("--sampling-power must be positive")
+        cfg = cfg.replace(env=dataclasses.replace(cfg.env, sampling_power=power))
     if not args.domain_rand:
         cfg = cfg.replace(
             env=dataclasses.replace(cfg.env, domain_rand=dataclasses.replace(cfg.env.domain_rand, enabled=False))
@@ -168,6 +173,9 @@ class TeacherArgs(WarmStartArgs):
     joint_pos_reward: tuple[float, float] | None = None
     """WEIGHT SIGMA of the joint-angle tracking reward (not in the paper; default: the preset's, off in every
     preset, sigma 0.3 rad); e.g. ``--joint-pos-reward 1 0.3``."""
+    sampling_power: float | None = None
+    """Start draws go with each 1 s segment's failure rate raised to this power (default 1: proportional).
+    Larger values put more of the samples on the clips that fail most."""
 
     def run(self) -> int:
         from trainer.motion_library import MotionLibrary

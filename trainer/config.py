@@ -112,6 +112,9 @@ class EnvConfig:
     """Share of the sampling probability spread uniformly over segments."""
     sampling_decay: float = 0.99
     """EMA decay of per-segment failure rates."""
+    sampling_power: float = 1.0
+    """Draws go with the failure rate raised to this power (1: proportional, as in the paper's adaptive
+    sampling; larger values concentrate the draws on the segments that fail most)."""
     rewards: RewardConfig = field(default_factory=RewardConfig)
     domain_rand: DomainRandConfig = field(default_factory=DomainRandConfig)
     num_threads: int = 0

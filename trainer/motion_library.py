@@ -99,10 +99,24 @@ class SegmentSampler:
     Adam's moments (divided by the EMA's total weight ``1 - decay^visits``) so that a rarely visited segment's
     estimate is its observed rate, not a value shrunk toward 0 by how seldom it was drawn. A segment never
     visited takes the mean estimate of the visited ones. Sampling probability is a mix of the normalised
-    estimates and a uniform share, so every segment keeps being visited.
+    estimates raised to ``power`` and a uniform share, so every segment keeps being visited.
+
+    Under training noise (action noise, pushes, randomisation) almost every segment fails now and then, so
+    draws proportional to the rates (``power`` 1) spread out even when a few families fail far more than the
+    rest; a larger power sharpens the contrast (at 3, a segment failing twice as often is drawn 8x as often).
     """
 
-    def __init__(self, lib: MotionLibrary, bin_frames: int, uniform: float, decay: float, generator: torch.Generator):
+    def __init__(
+        self,
+        lib: MotionLibrary,
+        bin_frames: int,
+        uniform: float,
+        decay: float,
+        generator: torch.Generator,
+        power: float = 1.0,
+    ):
+        if power <= 0:
+            raise ValueError(f"the sampling power must be positive, got {power}")
         self.lib = lib
         self.bin_frames = max(1, int(bin_frames))
         bins = ((lib.length + self.bin_frames - 1) // self.bin_frames).clamp_min(1)
@@ -117,6 +131,7 @@ class SegmentSampler:
         """Each accumulator's total weight, ``1 - decay^visits`` (0: never visited)."""
         self.uniform = uniform
         self.decay = decay
+        self.power = float(power)
         self.generator = generator
 
     def estimates(self) -> torch.Tensor:
@@ -129,7 +144,7 @@ class SegmentSampler:
 
     def probabilities(self) -> torch.Tensor:
         n = len(self.failure)
-        est = self.estimates()
+        est = self.estimates() ** self.power
         fail = est / est.sum() if est.sum() > 0 else torch.full_like(est, 1 / n)
         return (1 - self.uniform) * fail + self.uniform / n
 

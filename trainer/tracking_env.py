@@ -65,7 +65,12 @@ class TrackingEnv(VecEnv):
         self.backend = backend or make_backend(cfg, seed, device)
         self.randomizer = DomainRandomizer(cfg.domain_rand, self.backend, self.generator, self.dt)
         self.sampler = SegmentSampler(
-            motions, round(cfg.sampling_bin_s / self.dt), cfg.sampling_uniform, cfg.sampling_decay, self.generator
+            motions,
+            round(cfg.sampling_bin_s / self.dt),
+            cfg.sampling_uniform,
+            cfg.sampling_decay,
+            self.generator,
+            cfg.sampling_power,
         )
         n = self.num_envs
         self.builder = ObservationBuilder(n, device=self.device)

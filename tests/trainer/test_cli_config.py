@@ -53,6 +53,10 @@ def test_command_line_switches_reach_the_config():
         resolve_config(TeacherArgs(joint_pos_reward=(-1.0, 0.3)), "teacher")
     with pytest.raises(ValueError, match="positive sigma"):
         resolve_config(TeacherArgs(joint_pos_reward=(1.0, 0.0)), "teacher")
+    assert resolve_config(TeacherArgs(sampling_power=3.0), "teacher").env.sampling_power == 3.0
+    assert resolve_config(TeacherArgs(), "teacher").env.sampling_power == 1.0
+    with pytest.raises(ValueError, match="sampling-power"):
+        resolve_config(TeacherArgs(sampling_power=0.0), "teacher")
 
 
 def test_steps_per_env_sets_the_rollout_length_of_every_ppo_stage():

@@ -58,3 +58,24 @@ def test_a_rarely_visited_failing_segment_is_not_shrunk_toward_zero():
     again = SegmentSampler(lib, bin_frames=50, uniform=0.1, decay=0.99, generator=torch.Generator())
     again.load_state_dict(s.state_dict())
     torch.testing.assert_close(again.estimates(), est)
+
+
+def test_a_sampling_power_concentrates_draws_on_the_most_failing_segments():
+    lib = MotionLibrary([standing_clip(4.0), swaying_clip(4.0)])
+    segments = torch.tensor([0, 0, 1, 1, 2, 3, 4, 5, 6, 7])
+    failed = torch.tensor([True, True, True] + [False] * 7)  # segment 0 fails always, 1 half the time, the rest never
+
+    def sampler(power):
+        s = SegmentSampler(lib, 50, uniform=0.0, decay=0.0, generator=torch.Generator().manual_seed(0), power=power)
+        s.update(segments, failed)
+        return s
+
+    flat, sharp = sampler(1.0), sampler(3.0)
+    torch.testing.assert_close(flat.estimates(), sharp.estimates())  # the power changes the draws, not the rates
+    p1, p3 = flat.probabilities(), sharp.probabilities()
+    assert p1[0] / p1[1] == pytest.approx(2.0) and p3[0] / p3[1] == pytest.approx(8.0)
+    assert torch.isclose(p3.sum(), torch.tensor(1.0)) and (p3[2:] == 0).all()
+    _, _, seg = sharp.sample(2000)
+    assert (seg == 0).float().mean() > 0.8
+    with pytest.raises(ValueError, match="power"):
+        SegmentSampler(lib, 50, uniform=0.1, decay=0.0, generator=torch.Generator(), power=0.0)
