@@ -120,7 +120,10 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_critic_lr": getattr(args, "critic_lr", None),
         "stage3_prior_kl": getattr(args, "prior_kl", None),
         "teacher_init_critic_warmup": getattr(args, "critic_warmup", None),
+        "teacher_residual_l2": getattr(args, "residual_l2", None),
     }
+    if (overrides["teacher_residual_l2"] or 0.0) < 0:
+        raise ValueError("--residual-l2 must be at least 0")
     if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:
         cfg = cfg.replace(stage3_critic_lr=None)  # the preset's own value-net rate needs the fixed schedule
     return cfg.replace(**{k: v for k, v in overrides.items() if v is not None})
@@ -173,6 +176,10 @@ class TeacherArgs(WarmStartArgs):
     joint_pos_reward: tuple[float, float] | None = None
     """WEIGHT SIGMA of the joint-angle tracking reward (not in the paper; default: the preset's, off in every
     preset, sigma 0.3 rad); e.g. ``--joint-pos-reward 1 0.3``."""
+    residual_l2: float | None = None
+    """Weight of a pull toward the reference joints in the PPO loss: the squared PD-target offset (rad^2, summed
+    over the joints) of the mean residual action (not in the paper; default off). Removes offsets the rewards
+    do not need, e.g. a joint turned about a straight limb."""
     sampling_power: float | None = None
     """Start draws go with each 1 s segment's failure rate raised to this power (default 1: proportional).
     Larger values put more of the samples on the clips that fail most."""

@@ -205,6 +205,9 @@ class TrainConfig:
     """Stage 3: iterations with the actor frozen while the critic warms up."""
     teacher_init_critic_warmup: int = 20
     """Stage 1a with --init: iterations with the warm-started actor frozen while the fresh critic learns."""
+    teacher_residual_l2: float = 0.0
+    """Stage 1a: weight of the squared PD-target offset (rad^2, summed over the joints) of the mean residual
+    action in the PPO loss, a pull toward the reference joints (0: off, as in the paper; trainer/prior_penalty.py)."""
 
     def iterations_for(self, stage: str) -> int:
         """Total iterations of a stage ('teacher', 'distill', 'stage2', 'stage3')."""

@@ -1,38 +1,79 @@
-"""Stage 3's pull toward the prior: ``coef x KL(pi || prior)`` added to rsl_rl's PPO loss on every minibatch.
+"""Pulls toward a prior, added to rsl_rl's PPO loss on every minibatch as ``coef x loss``.
 
-The prior is the stage-2 encoder's own latent (``LatentPolicy.prior_kl``). rsl_rl's PPO adds one auxiliary
-term to its loss, the mirror loss of its symmetry extension (``loss += mirror_loss_coeff * compute_loss(...)``
-after the actor's forward on the minibatch); this object fills that slot with the KL, data augmentation off.
-Without it, at a few thousand samples per iteration, the corrector's weights follow each batch's noise and the
-policy drifts off the encoder (docs/training.md, run 4).
+* Stage 3: ``KL(pi || prior)``, the prior being the stage-2 encoder's own latent (``LatentPolicy.prior_kl``).
+  Without it, at a few thousand samples per iteration, the corrector's weights follow each batch's noise and
+  the policy drifts off the encoder (docs/training.md, run 4).
+* Stage 1a: the squared PD-target offset (rad, summed over the joints) that the teacher's mean residual action
+  adds to the reference joints. The tracking rewards barely see a joint turned about a straight limb, so the
+  teacher kept offsets of 0.3-1 rad there; a pull toward zero residual removes what the rewards do not need
+  (docs/training.md, run 10).
+
+rsl_rl's PPO adds one auxiliary term to its loss, the mirror loss of its symmetry extension
+(``loss += mirror_loss_coeff * compute_loss(...)`` after the actor's forward on the minibatch); these objects
+fill that slot, data augmentation off.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 
 
-class PriorKLLoss:
-    """The symmetry-extension interface of ``rsl_rl.algorithms.PPO.update``, computing the prior KL instead."""
+class PriorPull:
+    """The symmetry-extension interface of ``rsl_rl.algorithms.PPO.update``, computing a pull instead."""
 
+    name = "prior_pull"
+    """The key of the term in the logged losses."""
     use_data_augmentation = False
     use_mirror_loss = True
 
     def __init__(self, coef: float):
         if coef <= 0:
-            raise ValueError(f"the prior-KL coefficient must be positive, got {coef}")
+            raise ValueError(f"the {self.name} coefficient must be positive, got {coef}")
         self.mirror_loss_coeff = coef
 
     def augment_batch(self, batch, original_batch_size: int) -> None:
         """No augmentation: the minibatch stays as it is."""
 
     def compute_loss(self, actor, batch, original_batch_size: int) -> torch.Tensor:
-        """Mean KL of the minibatch, from the actor's forward that PPO has just run on it."""
+        """The term on the minibatch, from the actor's forward that PPO has just run on it."""
+        raise NotImplementedError
+
+
+class PriorKLLoss(PriorPull):
+    """Stage 3: the mean ``KL(pi || prior)`` of the minibatch."""
+
+    name = "prior_kl"
+
+    def compute_loss(self, actor, batch, original_batch_size: int) -> torch.Tensor:
         return actor.prior_kl()[:original_batch_size].mean()
 
 
-def attach_prior_kl(alg, coef: float) -> None:
-    """Make ``alg`` (an rsl_rl PPO without a symmetry extension) add ``coef x`` the prior KL to its loss."""
+class ResidualL2Loss(PriorPull):
+    """Stage 1a: the mean over the minibatch of ``sum_j (scale_j x mean action_j)^2`` (rad^2), the residual's
+    PD-target offset from the reference joints."""
+
+    name = "residual_l2"
+
+    def __init__(self, coef: float, action_scale: Sequence[float] | torch.Tensor):
+        super().__init__(coef)
+        self.action_scale = torch.as_tensor(action_scale, dtype=torch.float32)
+
+    def compute_loss(self, actor, batch, original_batch_size: int) -> torch.Tensor:
+        mean = actor.output_mean[:original_batch_size]
+        return (mean * self.action_scale.to(mean.device)).square().sum(-1).mean()
+
+
+def attach_pull(alg, pull: PriorPull) -> None:
+    """Make ``alg`` (an rsl_rl PPO without a symmetry extension) add ``pull`` to its loss."""
     if alg.symmetry is not None:
-        raise ValueError("the prior-KL term takes rsl_rl's symmetry slot, which is already in use")
-    alg.symmetry = PriorKLLoss(coef)
+        raise ValueError("a prior pull takes rsl_rl's symmetry slot, which is already in use")
+    alg.symmetry = pull
+
+
+def rename_pull_loss(alg, losses: dict) -> dict:
+    """``losses`` of ``alg.update()`` with the symmetry slot's entry under the attached pull's name."""
+    if isinstance(alg.symmetry, PriorPull) and "symmetry" in losses:
+        losses[alg.symmetry.name] = losses.pop("symmetry")
+    return losses

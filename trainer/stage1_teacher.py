@@ -22,6 +22,7 @@ from trainer.config import TrainConfig
 from trainer.distributed import DistInfo
 from trainer.episode_stats import EpisodeStats
 from trainer.motion_library import MotionLibrary
+from trainer.prior_penalty import ResidualL2Loss, attach_pull, rename_pull_loss
 from trainer.runner import Stage
 from trainer.threads import update_threads
 from trainer.tracking_env import TrackingEnv
@@ -155,6 +156,8 @@ class TeacherStage(Stage):
             module_to_mlp_model(init.build("teacher"), self.alg.actor)
             _load_action_std(init, self.alg.actor)
             self.actor_frozen_until = cfg.teacher_init_critic_warmup
+        if cfg.teacher_residual_l2:
+            attach_pull(self.alg, ResidualL2Loss(cfg.teacher_residual_l2, self.env.action_scale))
         if dist.enabled:
             self.alg.broadcast_parameters()
         self.total_iterations = cfg.iterations
@@ -181,7 +184,7 @@ class TeacherStage(Stage):
         t2 = time.time()
         self.iteration += 1
         out = self.stats.summary()
-        out.update({f"loss/{k}": float(v) for k, v in losses.items()})
+        out.update({f"loss/{k}": float(v) for k, v in rename_pull_loss(self.alg, losses).items()})
         out["perf/collect_s"], out["perf/update_s"] = t1 - t0, t2 - t1
         out["policy/lr"] = float(self.alg.learning_rate)
         out["policy/action_std"] = float(self.alg.actor.output_std.detach().mean())

@@ -21,7 +21,7 @@ from anybody_studio.policy.corrector import ResidualCorrector
 from trainer.config import TrainConfig
 from trainer.distributed import DistInfo
 from trainer.episode_stats import EpisodeStats
-from trainer.prior_penalty import attach_prior_kl
+from trainer.prior_penalty import PriorKLLoss, attach_pull, rename_pull_loss
 from trainer.runner import Stage
 from trainer.stage3_policy import LatentPolicy
 from trainer.tasks import make_task
@@ -87,7 +87,7 @@ class Stage3(Stage):
                  {"params": list(critic.parameters()), "lr": cfg.stage3_critic_lr}]
             )  # fmt: skip
         if cfg.stage3_prior_kl:
-            attach_prior_kl(self.alg, cfg.stage3_prior_kl)
+            attach_pull(self.alg, PriorKLLoss(cfg.stage3_prior_kl))
         if dist.enabled:
             self.alg.broadcast_parameters()
         self.total_iterations = cfg.iterations_for("stage3")
@@ -119,9 +119,7 @@ class Stage3(Stage):
         done = torch.cat(successes)
         if len(done):
             out["success"] = float(done.mean())
-        if "symmetry" in losses:  # the slot that carries the prior KL (trainer/prior_penalty.py)
-            losses["prior_kl"] = losses.pop("symmetry")
-        out.update({f"loss/{k}": float(v) for k, v in losses.items()})
+        out.update({f"loss/{k}": float(v) for k, v in rename_pull_loss(self.alg, losses).items()})
         out.update(
             {"perf/collect_s": t1 - t0, "perf/update_s": time.time() - t1, "policy/lr": float(self.alg.learning_rate)}
         )

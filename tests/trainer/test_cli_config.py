@@ -57,6 +57,10 @@ def test_command_line_switches_reach_the_config():
     assert resolve_config(TeacherArgs(), "teacher").env.sampling_power == 1.0
     with pytest.raises(ValueError, match="sampling-power"):
         resolve_config(TeacherArgs(sampling_power=0.0), "teacher")
+    assert resolve_config(TeacherArgs(residual_l2=0.1), "teacher").teacher_residual_l2 == 0.1
+    assert resolve_config(TeacherArgs(), "teacher").teacher_residual_l2 == 0.0
+    with pytest.raises(ValueError, match="residual-l2"):
+        resolve_config(TeacherArgs(residual_l2=-1.0), "teacher")
 
 
 def test_steps_per_env_sets_the_rollout_length_of_every_ppo_stage():

@@ -154,3 +154,52 @@ def test_init_continues_at_the_recorded_action_std(teacher_run, small_corpus):
     init.metadata["action_std"] = [0.5] * 12
     with pytest.raises(ValueError, match="12 action stds, this env has 29 actions"):
         TeacherStage(train_config("tiny"), lib, 5, "cpu", DistInfo(), {}, init=init)
+
+
+def _offset_teacher(small_corpus, residual_l2: float):
+    from dataclasses import replace
+
+    import torch
+
+    from trainer.config import train_config
+    from trainer.corpus import load_corpus
+    from trainer.distributed import DistInfo
+    from trainer.motion_library import MotionLibrary
+    from trainer.stage1_teacher import TeacherStage
+
+    torch.manual_seed(0)
+    cfg = train_config("tiny").replace(teacher_residual_l2=residual_l2)
+    # a steady input scale, so that the offset measured on one batch follows the weights alone
+    cfg = cfg.replace(ppo=replace(cfg.ppo, schedule="fixed", learning_rate=3e-3, obs_normalization=False))
+    stage = TeacherStage(cfg, MotionLibrary(load_corpus([small_corpus])), 0, "cpu", DistInfo(), {})
+    last = [m for m in stage.alg.actor.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.bias.fill_(2.0)  # a teacher holding every joint 2 action units off the reference
+    return stage
+
+
+def _mean_offset(stage, obs) -> float:
+    """Mean squared PD-target offset (rad^2, summed over the joints) of the deterministic actions on ``obs``."""
+    import torch
+
+    with torch.no_grad():
+        mean = stage.alg.actor(obs)
+    return float((mean * stage.env.action_scale).square().sum(-1).mean())
+
+
+def test_the_residual_pull_brings_the_teachers_offsets_back(small_corpus):
+    import pytest
+
+    pulled, free = _offset_teacher(small_corpus, 5.0), _offset_teacher(small_corpus, 0.0)
+    obs = pulled.obs.clone()
+    start = _mean_offset(pulled, obs)
+    assert start == pytest.approx(_mean_offset(free, obs), rel=1e-5) and start > 5
+    for stage in (pulled, free):
+        for _ in range(4):
+            metrics = stage.iterate()
+    assert metrics.keys().isdisjoint({"loss/residual_l2", "loss/symmetry"})  # free: no pull, no empty slot
+    assert _mean_offset(pulled, obs) < 0.5 * start  # the term reaches PPO's loss and wins over the noise
+    assert _mean_offset(free, obs) > 0.8 * start
+    assert pulled.iterate()["loss/residual_l2"] > 0
+    pulled.close()
+    free.close()
