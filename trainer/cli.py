@@ -178,8 +178,9 @@ class TeacherArgs(WarmStartArgs):
     preset, sigma 0.3 rad); e.g. ``--joint-pos-reward 1 0.3``."""
     residual_l2: float | None = None
     """Weight of a pull toward the reference joints in the PPO loss: the squared PD-target offset (rad^2, summed
-    over the joints) of the mean residual action (not in the paper; default off). Removes offsets the rewards
-    do not need, e.g. a joint turned about a straight limb."""
+    over the joints) of the mean residual action (not in the paper; default off). It removes a twist about a
+    straight limb, and also the offsets that hold loaded joints: at 0.01-0.1 survival fell (docs/training.md,
+    run 10)."""
     sampling_power: float | None = None
     """Start draws go with each 1 s segment's failure rate raised to this power (default 1: proportional).
     Larger values put more of the samples on the clips that fail most."""

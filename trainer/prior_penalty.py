@@ -3,10 +3,10 @@
 * Stage 3: ``KL(pi || prior)``, the prior being the stage-2 encoder's own latent (``LatentPolicy.prior_kl``).
   Without it, at a few thousand samples per iteration, the corrector's weights follow each batch's noise and
   the policy drifts off the encoder (docs/training.md, run 4).
-* Stage 1a: the squared PD-target offset (rad, summed over the joints) that the teacher's mean residual action
-  adds to the reference joints. The tracking rewards barely see a joint turned about a straight limb, so the
-  teacher kept offsets of 0.3-1 rad there; a pull toward zero residual removes what the rewards do not need
-  (docs/training.md, run 10).
+* Stage 1a: the squared PD-target offset (rad^2, summed over the joints) that the teacher's mean residual
+  action adds to the reference joints. The tracking rewards barely see a joint turned about a straight limb, so
+  the teacher kept offsets of 0.3-1 rad there. The pull removes them, but also the offsets a PD needs to hold a
+  loaded joint: at weights 0.01-0.1 the twist went and survival fell with it (docs/training.md, run 10).
 
 rsl_rl's PPO adds one auxiliary term to its loss, the mirror loss of its symmetry extension
 (``loss += mirror_loss_coeff * compute_loss(...)`` after the actor's forward on the minibatch); these objects
