@@ -14,7 +14,8 @@
 #   bash scripts/gpu_train.sh --stash               # only keep a carried kit part (see gpu_wheels.sh)
 # Settings (environment): TRAIN_SECONDS (420), NUM_ENVS (4096), PRESET (cpu: the shipped networks' sizes),
 # INIT (the shipped teacher; "" trains from scratch), DEVICE (cuda; cpu runs the same steps on the CPU
-# backend, which is how tests/scripts check this script), SKIP_GPU_INSTALL (1: use what is installed).
+# backend, which is how tests/scripts check this script), SKIP_GPU_INSTALL (1: use what is installed),
+# TRAIN_ARGS (more stage1-teacher options; default: the shipped teacher's recipe, docs/training.md run 10).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT="${OUT:-/tmp/anybody_gpu_train}"
@@ -23,11 +24,12 @@ NUM_ENVS="${NUM_ENVS:-4096}"
 PRESET="${PRESET:-cpu}"
 INIT="${INIT-anybody_studio/policy/default/teacher.pt}"
 DEVICE="${DEVICE:-cuda}"
+read -ra train_args <<< "${TRAIN_ARGS---joint-pos-reward 10 1.0 --sampling-power 3}"
 source scripts/gpu_env.sh
 
 run="$OUT/teacher"
 train=(python3 -m trainer.cli stage1-teacher --preset "$PRESET" --device "$DEVICE" --num-envs "$NUM_ENVS"
-       --out "$run" --motions motions/synthetic)
+       --out "$run" --motions motions/synthetic "${train_args[@]}")
 init=()
 [[ -n "$INIT" ]] && init=(--init "$INIT")
 # An iteration budget far beyond the deadline: the deadline, not the count, ends the run.

@@ -24,3 +24,6 @@ def test_gpu_train_script_stops_at_its_deadline_and_finalises_the_run(tmp_path):
     assert bundle.stage == "teacher" and bundle.iteration == status["iteration"] and not bundle.extra_state
     assert (run / "checkpoints" / "latest.pt").is_file() and (tmp_path / "out" / "teacher_curves.png").is_file()
     assert f"final.pt at iteration {status['iteration']}" in proc.stdout
+    # the default TRAIN_ARGS: the shipped teacher's recipe
+    config = json.loads((run / "config.json").read_text())["config"]
+    assert config["env"]["sampling_power"] == 3.0 and config["env"]["rewards"]["joint_pos"] == [10.0, 1.0]
