@@ -9,7 +9,7 @@ from anybody_studio.robot import facts as F
 from anybody_studio.sim.state import RobotState
 from trainer.motion_library import ReferenceFrames
 
-TRACK_IDS = [F.body_index(b) for b in F.KEYPOINT_BODIES.values()]
+TRACK_IDS = list(F.TRACKING_BODY_IDS)
 ANCHOR_ID = F.body_index(F.ANCHOR_BODY)
 FEET_IDS = [F.body_index(b) for b in F.FEET_BODIES]
 #: 14 x 3 robot body pos + 14 x 6 robot body ori + 14 x 3 reference body pos + base height + 2 foot forces

@@ -21,7 +21,7 @@ from anybody_studio.policy.rotations import quat_apply, quat_conjugate, quat_err
 from anybody_studio.robot import facts as F
 from trainer.config import RewardConfig
 
-TRACK_IDS = [F.body_index(b) for b in F.KEYPOINT_BODIES.values()]
+TRACK_IDS = list(F.TRACKING_BODY_IDS)
 ANCHOR_ID = F.body_index(F.ANCHOR_BODY)
 ALLOWED_CONTACT_IDS = [F.body_index(b) for b in F.CONTACT_ALLOWED_BODIES]
 #: Teleop extension points: (name, body, offset in the body frame).

@@ -25,7 +25,7 @@ from trainer.rewards import Pose, penalty_costs, total_reward, tracking_errors
 from trainer.terminations import terminations
 
 ANCHOR_ID = F.body_index(F.ANCHOR_BODY)
-KP5_IDS = [F.body_index(b) for b in F.KP5_BODIES]
+KP5_IDS = list(F.KP5_BODY_IDS)
 
 
 def reference_frame(ref: ReferenceFrames) -> ReferenceFrame:

@@ -10,7 +10,7 @@ from anybody_studio.motion import MotionClip
 from anybody_studio.motion import quat as Q
 from anybody_studio.robot import facts as F
 
-KP5_INDEX = np.array([F.body_index(b) for b in F.KP5_BODIES])
+KP5_INDEX = np.array(F.KP5_BODY_IDS)
 
 
 def clamp_time(clip: MotionClip, t: float) -> float:

@@ -95,6 +95,11 @@ def body_index(name: str) -> int:
         raise KeyError(f"unknown G1 body {name!r}") from None
 
 
+#: Body indices of the KP5 keypoints (torso, wrists, ankles) and of the tracking keypoints, in order.
+KP5_BODY_IDS: tuple[int, ...] = tuple(body_index(b) for b in KP5_BODIES)
+TRACKING_BODY_IDS: tuple[int, ...] = tuple(body_index(b) for b in KEYPOINT_BODIES.values())
+
+
 def mirror_joint_map() -> tuple[np.ndarray, np.ndarray]:
     """Permutation and sign flips that mirror a joint vector left<->right (about the sagittal plane).
 

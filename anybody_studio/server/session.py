@@ -30,7 +30,7 @@ from anybody_studio.sim.stability import step_blew_up
 
 log = logging.getLogger("anybody_studio.studio")
 
-KP5_INDEX = np.array([F.body_index(b) for b in F.KP5_BODIES])
+KP5_INDEX = np.array(F.KP5_BODY_IDS)
 ANCHOR_INDEX = F.body_index(F.ANCHOR_BODY)
 SPEEDS = (0.1, 0.25, 0.5, 1.0, 2.0)
 

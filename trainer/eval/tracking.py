@@ -28,7 +28,7 @@ from trainer.eval.tables import POLICIES, TEACHER_ROW, TRACKING_ROWS, TrackingRo
 from trainer.motion_library import MotionLibrary
 from trainer.tracking_env import TrackingEnv
 
-KP5_IDS = [F.body_index(b) for b in F.KP5_BODIES]
+KP5_IDS = list(F.KP5_BODY_IDS)
 #: The JC observation's anchor-position goal term (the "privileged" information the w/o row zeroes).
 ANCHOR_POS_SLICE = L.GOAL_SLICES["anchor_pos"]
 

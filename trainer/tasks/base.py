@@ -29,7 +29,7 @@ from trainer.stage3_policy import pack_policy_obs
 from trainer.terminations import projected_gravity
 
 ANCHOR_ID = F.body_index(F.ANCHOR_BODY)
-KP5_IDS = [F.body_index(b) for b in F.KP5_BODIES]
+KP5_IDS = list(F.KP5_BODY_IDS)
 SHARED_PENALTIES = ("undesired_contacts", "action_rate", "joint_limit", "joint_acc", "joint_torque")
 
 
