@@ -20,9 +20,11 @@ from typing import Annotated, Literal
 import torch
 import tyro
 
+from anybody_studio.robot import facts as F
 from trainer.config import TrainConfig, train_config
 from trainer.corpus import corpus_info, default_motions, load_corpus
 from trainer.distributed import init_distributed
+from trainer.prior_penalty import joint_selection
 from trainer.run_dir import RunDir
 
 
@@ -121,9 +123,17 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_prior_kl": getattr(args, "prior_kl", None),
         "teacher_init_critic_warmup": getattr(args, "critic_warmup", None),
         "teacher_residual_l2": getattr(args, "residual_l2", None),
+        "teacher_residual_joints": getattr(args, "residual_joints", None),
     }
     if (overrides["teacher_residual_l2"] or 0.0) < 0:
         raise ValueError("--residual-l2 must be at least 0")
+    if overrides["teacher_residual_joints"] is not None:
+        if not overrides["teacher_residual_l2"]:
+            raise ValueError("--residual-joints selects the joints of --residual-l2, which is not set")
+        try:
+            joint_selection(overrides["teacher_residual_joints"], F.JOINT_NAMES)
+        except ValueError as e:
+            raise ValueError(f"--residual-joints: {e}") from None
     if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:
         cfg = cfg.replace(stage3_critic_lr=None)  # the preset's own value-net rate needs the fixed schedule
     return cfg.replace(**{k: v for k, v in overrides.items() if v is not None})
@@ -181,6 +191,9 @@ class TeacherArgs(WarmStartArgs):
     over the joints) of the mean residual action (not in the paper; default off). It removes a twist about a
     straight limb, and also the offsets that hold loaded joints: at 0.01-0.1 survival fell (docs/training.md,
     run 10)."""
+    residual_joints: str | None = None
+    """A regular expression over the joint names (re.search) limiting --residual-l2 to the joints it matches,
+    e.g. ``'yaw|wrist'`` for joints that hold little load (default: every joint)."""
     sampling_power: float | None = None
     """Start draws go with each 1 s segment's failure rate raised to this power (default 1: proportional).
     Larger values put more of the samples on the clips that fail most."""

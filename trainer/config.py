@@ -208,6 +208,9 @@ class TrainConfig:
     teacher_residual_l2: float = 0.0
     """Stage 1a: weight of the squared PD-target offset (rad^2, summed over the joints) of the mean residual
     action in the PPO loss, a pull toward the reference joints (0: off, as in the paper; trainer/prior_penalty.py)."""
+    teacher_residual_joints: str = ""
+    """Stage 1a: a regular expression over the joint names; the residual pull applies to the joints it matches
+    (re.search; empty: every joint)."""
 
     def iterations_for(self, stage: str) -> int:
         """Total iterations of a stage ('teacher', 'distill', 'stage2', 'stage3')."""

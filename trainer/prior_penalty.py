@@ -6,7 +6,8 @@
 * Stage 1a: the squared PD-target offset (rad^2, summed over the joints) that the teacher's mean residual
   action adds to the reference joints. The tracking rewards barely see a joint turned about a straight limb, so
   the teacher kept offsets of 0.3-1 rad there. The pull removes them, but also the offsets a PD needs to hold a
-  loaded joint: at weights 0.01-0.1 the twist went and survival fell with it (docs/training.md, run 10).
+  loaded joint: at weights 0.01-0.1 the twist went and survival fell with it (docs/training.md, run 10). It
+  can be limited to joints that carry little load (``joint_selection``), e.g. the yaw joints and the wrists.
 
 rsl_rl's PPO adds one auxiliary term to its loss, the mirror loss of its symmetry extension
 (``loss += mirror_loss_coeff * compute_loss(...)`` after the actor's forward on the minibatch); these objects
@@ -15,6 +16,7 @@ fill that slot, data augmentation off.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 
 import torch
@@ -52,17 +54,36 @@ class PriorKLLoss(PriorPull):
 
 class ResidualL2Loss(PriorPull):
     """Stage 1a: the mean over the minibatch of ``sum_j (scale_j x mean action_j)^2`` (rad^2), the residual's
-    PD-target offset from the reference joints."""
+    PD-target offset from the reference joints, over the joints that ``joints`` selects (default all)."""
 
     name = "residual_l2"
 
-    def __init__(self, coef: float, action_scale: Sequence[float] | torch.Tensor):
+    def __init__(self, coef: float, action_scale: Sequence[float] | torch.Tensor, joints: Sequence[bool] | None = None):
         super().__init__(coef)
-        self.action_scale = torch.as_tensor(action_scale, dtype=torch.float32)
+        scale = torch.as_tensor(action_scale, dtype=torch.float32)
+        if joints is not None:
+            keep = torch.as_tensor(joints, dtype=torch.bool)
+            if keep.shape != scale.shape or not keep.any():
+                raise ValueError(f"the residual pull needs a non-empty selection of the {len(scale)} joints")
+            scale = scale * keep
+        self.action_scale = scale
 
     def compute_loss(self, actor, batch, original_batch_size: int) -> torch.Tensor:
         mean = actor.output_mean[:original_batch_size]
         return (mean * self.action_scale.to(mean.device)).square().sum(-1).mean()
+
+
+def joint_selection(pattern: str, joint_names: Sequence[str]) -> list[bool]:
+    """Which of ``joint_names`` the regular expression ``pattern`` matches (``re.search``); an error names the
+    pattern when it matches none."""
+    try:
+        regex = re.compile(pattern)
+    except re.error as e:
+        raise ValueError(f"bad joint pattern {pattern!r}: {e}") from None
+    keep = [bool(regex.search(n)) for n in joint_names]
+    if not any(keep):
+        raise ValueError(f"joint pattern {pattern!r} matches none of the joints ({', '.join(joint_names)})")
+    return keep
 
 
 def attach_pull(alg, pull: PriorPull) -> None:

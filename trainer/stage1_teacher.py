@@ -18,11 +18,12 @@ from rsl_rl.algorithms import PPO
 from anybody_studio.policy.bundle import Bundle
 from anybody_studio.policy.config import policy_config
 from anybody_studio.policy.networks import TeacherActor
+from anybody_studio.robot import facts as F
 from trainer.config import TrainConfig
 from trainer.distributed import DistInfo
 from trainer.episode_stats import EpisodeStats
 from trainer.motion_library import MotionLibrary
-from trainer.prior_penalty import ResidualL2Loss, attach_pull, rename_pull_loss
+from trainer.prior_penalty import ResidualL2Loss, attach_pull, joint_selection, rename_pull_loss
 from trainer.runner import Stage
 from trainer.threads import update_threads
 from trainer.tracking_env import TrackingEnv
@@ -157,7 +158,9 @@ class TeacherStage(Stage):
             _load_action_std(init, self.alg.actor)
             self.actor_frozen_until = cfg.teacher_init_critic_warmup
         if cfg.teacher_residual_l2:
-            attach_pull(self.alg, ResidualL2Loss(cfg.teacher_residual_l2, self.env.action_scale))
+            joints = cfg.teacher_residual_joints
+            keep = joint_selection(joints, F.JOINT_NAMES) if joints else None
+            attach_pull(self.alg, ResidualL2Loss(cfg.teacher_residual_l2, self.env.action_scale, keep))
         if dist.enabled:
             self.alg.broadcast_parameters()
         self.total_iterations = cfg.iterations

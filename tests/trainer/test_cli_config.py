@@ -61,6 +61,15 @@ def test_command_line_switches_reach_the_config():
     assert resolve_config(TeacherArgs(), "teacher").teacher_residual_l2 == 0.0
     with pytest.raises(ValueError, match="residual-l2"):
         resolve_config(TeacherArgs(residual_l2=-1.0), "teacher")
+    pulled = resolve_config(TeacherArgs(residual_l2=0.1, residual_joints="yaw|wrist"), "teacher")
+    assert pulled.teacher_residual_joints == "yaw|wrist"
+    assert resolve_config(TeacherArgs(), "teacher").teacher_residual_joints == ""
+    with pytest.raises(ValueError, match="--residual-joints .*--residual-l2, which is not set"):
+        resolve_config(TeacherArgs(residual_joints="yaw"), "teacher")
+    with pytest.raises(ValueError, match="--residual-joints: joint pattern 'elbw' matches none"):
+        resolve_config(TeacherArgs(residual_l2=0.1, residual_joints="elbw"), "teacher")
+    with pytest.raises(ValueError, match="--residual-joints: bad joint pattern"):
+        resolve_config(TeacherArgs(residual_l2=0.1, residual_joints="yaw("), "teacher")
 
 
 def test_steps_per_env_sets_the_rollout_length_of_every_ppo_stage():

@@ -156,7 +156,7 @@ def test_init_continues_at_the_recorded_action_std(teacher_run, small_corpus):
         TeacherStage(train_config("tiny"), lib, 5, "cpu", DistInfo(), {}, init=init)
 
 
-def _offset_teacher(small_corpus, residual_l2: float):
+def _offset_teacher(small_corpus, residual_l2: float, joints: str = ""):
     from dataclasses import replace
 
     import torch
@@ -168,7 +168,7 @@ def _offset_teacher(small_corpus, residual_l2: float):
     from trainer.stage1_teacher import TeacherStage
 
     torch.manual_seed(0)
-    cfg = train_config("tiny").replace(teacher_residual_l2=residual_l2)
+    cfg = train_config("tiny").replace(teacher_residual_l2=residual_l2, teacher_residual_joints=joints)
     # a steady input scale, so that the offset measured on one batch follows the weights alone
     cfg = cfg.replace(ppo=replace(cfg.ppo, schedule="fixed", learning_rate=3e-3, obs_normalization=False))
     stage = TeacherStage(cfg, MotionLibrary(load_corpus([small_corpus])), 0, "cpu", DistInfo(), {})
@@ -178,13 +178,13 @@ def _offset_teacher(small_corpus, residual_l2: float):
     return stage
 
 
-def _mean_offset(stage, obs) -> float:
-    """Mean squared PD-target offset (rad^2, summed over the joints) of the deterministic actions on ``obs``."""
+def _mean_offset(stage, obs, joints=slice(None)) -> float:
+    """Mean squared PD-target offset (rad^2, summed over ``joints``) of the deterministic actions on ``obs``."""
     import torch
 
     with torch.no_grad():
         mean = stage.alg.actor(obs)
-    return float((mean * stage.env.action_scale).square().sum(-1).mean())
+    return float((mean * stage.env.action_scale)[:, joints].square().sum(-1).mean())
 
 
 def test_the_residual_pull_brings_the_teachers_offsets_back(small_corpus):
@@ -203,3 +203,31 @@ def test_the_residual_pull_brings_the_teachers_offsets_back(small_corpus):
     assert pulled.iterate()["loss/residual_l2"] > 0
     pulled.close()
     free.close()
+
+
+def test_the_residual_pull_can_be_limited_to_some_joints(small_corpus):
+    import torch
+
+    from anybody_studio.robot import facts as F
+
+    pulled = _offset_teacher(small_corpus, 5.0, joints="yaw")
+    yaw = torch.tensor(["yaw" in n for n in F.JOINT_NAMES])
+    obs = pulled.obs.clone()
+    start_yaw, start_rest = _mean_offset(pulled, obs, yaw), _mean_offset(pulled, obs, ~yaw)
+    for _ in range(4):
+        pulled.iterate()
+    assert _mean_offset(pulled, obs, yaw) < 0.5 * start_yaw  # the selected joints are pulled in
+    assert _mean_offset(pulled, obs, ~yaw) > 0.8 * start_rest  # the others keep their offsets
+    pulled.close()
+
+
+def test_the_residual_pull_refuses_an_empty_or_mismatched_selection():
+    import pytest
+
+    from trainer.prior_penalty import ResidualL2Loss, joint_selection
+
+    with pytest.raises(ValueError, match="non-empty selection of the 3 joints"):
+        ResidualL2Loss(1.0, [0.1, 0.2, 0.3], [False, False, False])
+    with pytest.raises(ValueError, match="non-empty selection of the 3 joints"):
+        ResidualL2Loss(1.0, [0.1, 0.2, 0.3], [True, False])
+    assert joint_selection("^left_", ["left_knee", "right_knee", "left_hip"]) == [True, False, True]
