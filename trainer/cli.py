@@ -193,7 +193,7 @@ class TeacherArgs(WarmStartArgs):
     run 10)."""
     residual_joints: str | None = None
     """A regular expression over the joint names (re.search) limiting --residual-l2 to the joints it matches,
-    e.g. ``'yaw|wrist'`` for joints that hold little load (default: every joint)."""
+    e.g. ``'yaw|wrist'`` (default: every joint). On those alone it still cost survival (docs/training.md, run 11)."""
     sampling_power: float | None = None
     """Start draws go with each 1 s segment's failure rate raised to this power (default 1: proportional).
     Larger values put more of the samples on the clips that fail most."""

@@ -7,7 +7,8 @@
   action adds to the reference joints. The tracking rewards barely see a joint turned about a straight limb, so
   the teacher kept offsets of 0.3-1 rad there. The pull removes them, but also the offsets a PD needs to hold a
   loaded joint: at weights 0.01-0.1 the twist went and survival fell with it (docs/training.md, run 10). It
-  can be limited to joints that carry little load (``joint_selection``), e.g. the yaw joints and the wrists.
+  can be limited to some joints (``joint_selection``); on the yaw joints and the wrists alone it still cost
+  survival, since it also penalises the corrections those joints make in a step (run 11).
 
 rsl_rl's PPO adds one auxiliary term to its loss, the mirror loss of its symmetry extension
 (``loss += mirror_loss_coeff * compute_loss(...)`` after the actor's forward on the minibatch); these objects
