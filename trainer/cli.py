@@ -108,6 +108,11 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
             raise ValueError("--joint-pos-reward needs a weight of at least 0 and a positive sigma")
         rewards = dataclasses.replace(cfg.env.rewards, joint_pos=tuple(joint))
         cfg = cfg.replace(env=dataclasses.replace(cfg.env, rewards=rewards))
+    hold = getattr(args, "hold_fraction", None)
+    if hold is not None:
+        if not 0.0 <= hold <= 1.0:
+            raise ValueError("--hold-fraction must be in [0, 1]")
+        cfg = cfg.replace(env=dataclasses.replace(cfg.env, hold_fraction=hold))
     power = getattr(args, "sampling_power", None)
     if power is not None:
         if power <= 0:
@@ -173,7 +178,16 @@ class WarmStartArgs(StageArgs):
 
 
 @dataclass(frozen=True)
-class TeacherArgs(WarmStartArgs):
+class TrackingArgs(WarmStartArgs):
+    """Options of the stages that train on reference clips (1a, 1b, 2)."""
+
+    hold_fraction: float | None = None
+    """Share of episodes whose reference stops once at a still frame for 1-4 s and then goes on, as a studio
+    drag leaves the keypoints (default: the preset's, 0; not in the paper)."""
+
+
+@dataclass(frozen=True)
+class TeacherArgs(TrackingArgs):
     """Stage 1a: train the privileged teacher tracker with PPO."""
 
     out: Path = Path("runs/teacher")
@@ -211,7 +225,7 @@ class TeacherArgs(WarmStartArgs):
 
 
 @dataclass(frozen=True)
-class DistillArgs(WarmStartArgs):
+class DistillArgs(TrackingArgs):
     """Stage 1b: distil the teacher online into the spherical JC encoder-decoder."""
 
     out: Path = Path("runs/jc")
@@ -234,7 +248,7 @@ class DistillArgs(WarmStartArgs):
 
 
 @dataclass(frozen=True)
-class Stage2Args(WarmStartArgs):
+class Stage2Args(TrackingArgs):
     """Stage 2: distil the KP5 keypoint encoder from the frozen JC encoder (masking curriculum)."""
 
     out: Path = Path("runs/kp5")

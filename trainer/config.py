@@ -115,6 +115,16 @@ class EnvConfig:
     sampling_power: float = 1.0
     """Draws go with the failure rate raised to this power (1: proportional, as in the paper's adaptive
     sampling; larger values concentrate the draws on the segments that fail most)."""
+    hold_fraction: float = 0.0
+    """Share of episodes whose reference stops once at a quasi-static frame for a while, then goes on (as a
+    studio drag does: the keypoint window goes still); not in the paper, off in every preset
+    (:mod:`trainer.reference_clock`)."""
+    hold_after_s: tuple[float, float] = (0.5, 3.0)
+    """Range of the episode time at which a hold starts (s, uniform; later if the frame then is not still)."""
+    hold_duration_s: tuple[float, float] = (1.0, 4.0)
+    """Range of a hold's length (s, uniform)."""
+    hold_max_speed: float = 0.1
+    """A frame may be held when the reference pelvis and both feet move slower than this (m/s)."""
     rewards: RewardConfig = field(default_factory=RewardConfig)
     domain_rand: DomainRandConfig = field(default_factory=DomainRandConfig)
     num_threads: int = 0

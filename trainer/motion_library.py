@@ -86,6 +86,13 @@ class MotionLibrary:
         """Flat row indices of (clip, frame), clamped inside each clip."""
         return self.start[clip] + torch.minimum(frame, self.length[clip] - 1).clamp_min(0)
 
+    def quasi_static_rows(self, max_speed: float) -> torch.Tensor:
+        """(total_frames,) bool: the pelvis and both feet move slower than ``max_speed`` (m/s) at that row, a
+        frame the robot can hold (both feet planted, the body nearly still)."""
+        feet = [F.body_index(b) for b in F.FEET_BODIES]
+        speeds = torch.cat([self._frames.root_lin_vel_w[:, None], self._frames.body_lin_vel_w[:, feet]], 1)
+        return (speeds.norm(dim=-1) < max_speed).all(-1)
+
     def body_pos_at_rows(self, rows: torch.Tensor, body_ids: Sequence[int]) -> torch.Tensor:
         """(…, len(body_ids), 3) reference positions of some bodies at arbitrary rows."""
         return self._frames.body_pos_w[rows][..., list(body_ids), :]

@@ -7,6 +7,8 @@ observation builder (:class:`anybody_studio.policy.obs.ObservationBuilder`).
 
 from __future__ import annotations
 
+import dataclasses
+
 import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
@@ -21,6 +23,7 @@ from trainer.config import EnvConfig
 from trainer.critic_obs import critic_observation
 from trainer.domain_rand import DomainRandomizer, make_backend
 from trainer.motion_library import MotionLibrary, ReferenceFrames, SegmentSampler
+from trainer.reference_clock import ReferenceClock
 from trainer.rewards import Pose, penalty_costs, total_reward, tracking_errors
 from trainer.terminations import terminations
 
@@ -36,6 +39,25 @@ def reference_frame(ref: ReferenceFrames) -> ReferenceFrame:
         anchor_pos_w=ref.body_pos_w[:, ANCHOR_ID],
         anchor_quat_w=ref.body_quat_w[:, ANCHOR_ID],
         root_lin_vel_w=ref.root_lin_vel_w,
+    )
+
+
+def stand_still(ref: ReferenceFrames, still: torch.Tensor) -> ReferenceFrames:
+    """``ref`` with every velocity zeroed where ``still`` (N,) is set (a held reference)."""
+    if not still.any():
+        return ref
+    moving = (~still).float()
+
+    def zero(v: torch.Tensor) -> torch.Tensor:
+        return v * moving.view(-1, *([1] * (v.dim() - 1)))
+
+    return dataclasses.replace(
+        ref,
+        root_lin_vel_w=zero(ref.root_lin_vel_w),
+        root_ang_vel_w=zero(ref.root_ang_vel_w),
+        joint_vel=zero(ref.joint_vel),
+        body_lin_vel_w=zero(ref.body_lin_vel_w),
+        body_ang_vel_w=zero(ref.body_ang_vel_w),
     )
 
 
@@ -73,6 +95,15 @@ class TrackingEnv(VecEnv):
             cfg.sampling_power,
         )
         n = self.num_envs
+        self.clock = ReferenceClock(
+            n,
+            motions.quasi_static_rows(cfg.hold_max_speed),
+            self.dt,
+            self.generator,
+            cfg.hold_fraction,
+            cfg.hold_after_s,
+            cfg.hold_duration_s,
+        )
         self.builder = ObservationBuilder(n, device=self.device)
         self.default_joint_pos = self.randomizer.default_joint_pos(n).to(self.device)
         self.builder.set_default_joint_pos(self.default_joint_pos)
@@ -98,7 +129,7 @@ class TrackingEnv(VecEnv):
 
     def reference(self) -> ReferenceFrames:
         """The reference at the current tick (what the last observation was built against)."""
-        return self.motions.frames(self.clip, self.frame)
+        return stand_still(self.motions.frames(self.clip, self.frame), self.clock.holding(self.episode_length_buf))
 
     def pd_targets(self, actions: torch.Tensor) -> torch.Tensor:
         """Joint PD targets of (teacher) actions: residual on the reference joints or on the default pose."""
@@ -122,8 +153,8 @@ class TrackingEnv(VecEnv):
         self.backend.set_targets(targets)
         self.backend.step(F.CONTROL_DECIMATION)
         state = self.backend.state()
-        self.frame += 1
         self.episode_length_buf += 1
+        self.frame = self.clock.enter(self.episode_length_buf, lambda f: self.motions.rows(self.clip, f))
         ref = self.reference()
         errors = tracking_errors(_pose(state), _pose(ref))
         costs = penalty_costs(
@@ -185,7 +216,8 @@ class TrackingEnv(VecEnv):
     # -- internals -----------------------------------------------------------------------------
     def keypoint_window(self) -> torch.Tensor:
         """(N, 5, 15, 3) world positions of the reference KP5 bodies at the window offsets (held at clip ends)."""
-        rows = self.motions.rows(self.clip[:, None], self.frame[:, None] + self._kp_offsets[None])
+        frames = self.clock.frame_at(self.episode_length_buf[:, None] + self._kp_offsets[None])
+        rows = self.motions.rows(self.clip[:, None], frames)
         return self.motions.body_pos_at_rows(rows, KP5_IDS).permute(0, 2, 1, 3)
 
     def _observe(self) -> Observations:
@@ -210,11 +242,13 @@ class TrackingEnv(VecEnv):
         self, ids: torch.Tensor, clip: torch.Tensor | None = None, frame: torch.Tensor | None = None
     ) -> None:
         """Reset ``ids`` at sampled starts, or at the given (clip, frame) starts."""
-        if clip is None or frame is None:
+        sampled = clip is None or frame is None
+        if sampled:
             clip, frame, seg = self.sampler.sample(len(ids))
         else:
             seg = self.sampler.segment_of(clip, frame)
         self.clip[ids], self.frame[ids], self.segment[ids] = clip, frame, seg
+        self.clock.reset(ids, frame, draw_holds=sampled)
         ref = self.motions.frames(clip, frame)
         qpos, qvel = self._initial_state(ref, ids)
         self.backend.reset(ids, qpos.double(), qvel.double())

@@ -26,7 +26,7 @@ def test_nonpositive_iterations_are_refused():
 
 
 def test_command_line_switches_reach_the_config():
-    from trainer.cli import Stage3Args, TeacherArgs, resolve_config
+    from trainer.cli import DistillArgs, Stage2Args, Stage3Args, TeacherArgs, resolve_config
 
     assert resolve_config(TeacherArgs(), "teacher").env.domain_rand.enabled
     assert not resolve_config(TeacherArgs(domain_rand=False), "teacher").env.domain_rand.enabled
@@ -57,6 +57,10 @@ def test_command_line_switches_reach_the_config():
     assert resolve_config(TeacherArgs(), "teacher").env.sampling_power == 1.0
     with pytest.raises(ValueError, match="sampling-power"):
         resolve_config(TeacherArgs(sampling_power=0.0), "teacher")
+    assert resolve_config(Stage2Args(hold_fraction=0.5), "stage2").env.hold_fraction == 0.5
+    assert resolve_config(Stage2Args(), "stage2").env.hold_fraction == 0.0
+    with pytest.raises(ValueError, match="hold-fraction"):
+        resolve_config(DistillArgs(hold_fraction=1.5), "distill")
     assert resolve_config(TeacherArgs(residual_l2=0.1), "teacher").teacher_residual_l2 == 0.1
     assert resolve_config(TeacherArgs(), "teacher").teacher_residual_l2 == 0.0
     with pytest.raises(ValueError, match="residual-l2"):
