@@ -129,6 +129,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "teacher_init_critic_warmup": getattr(args, "critic_warmup", None),
         "teacher_residual_l2": getattr(args, "residual_l2", None),
         "teacher_residual_joints": getattr(args, "residual_joints", None),
+        "teacher_residual_steady": getattr(args, "residual_steady", None) or None,
     }
     if (overrides["teacher_residual_l2"] or 0.0) < 0:
         raise ValueError("--residual-l2 must be at least 0")
@@ -139,6 +140,8 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
             joint_selection(overrides["teacher_residual_joints"], F.JOINT_NAMES)
         except ValueError as e:
             raise ValueError(f"--residual-joints: {e}") from None
+    if overrides["teacher_residual_steady"] and not overrides["teacher_residual_l2"]:
+        raise ValueError("--residual-steady changes --residual-l2, which is not set")
     if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:
         cfg = cfg.replace(stage3_critic_lr=None)  # the preset's own value-net rate needs the fixed schedule
     return cfg.replace(**{k: v for k, v in overrides.items() if v is not None})
@@ -208,6 +211,9 @@ class TeacherArgs(TrackingArgs):
     residual_joints: str | None = None
     """A regular expression over the joint names (re.search) limiting --residual-l2 to the joints it matches,
     e.g. ``'yaw|wrist'`` (default: every joint). On those alone it still cost survival (docs/training.md, run 11)."""
+    residual_steady: bool = False
+    """--residual-l2 squares the minibatch's mean residual per joint, the offset all samples share, so the
+    corrections a joint makes in a step (which average out) go unpenalised."""
     sampling_power: float | None = None
     """Start draws go with each 1 s segment's failure rate raised to this power (default 1: proportional).
     Larger values put more of the samples on the clips that fail most."""

@@ -221,6 +221,9 @@ class TrainConfig:
     teacher_residual_joints: str = ""
     """Stage 1a: a regular expression over the joint names; the residual pull applies to the joints it matches
     (re.search; empty: every joint)."""
+    teacher_residual_steady: bool = False
+    """Stage 1a: the residual pull squares the minibatch's mean residual (the offset every sample shares) instead
+    of each sample's."""
 
     def iterations_for(self, stage: str) -> int:
         """Total iterations of a stage ('teacher', 'distill', 'stage2', 'stage3')."""

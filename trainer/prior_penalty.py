@@ -8,7 +8,9 @@
   the teacher kept offsets of 0.3-1 rad there. The pull removes them, but also the offsets a PD needs to hold a
   loaded joint: at weights 0.01-0.1 the twist went and survival fell with it (docs/training.md, run 10). It
   can be limited to some joints (``joint_selection``); on the yaw joints and the wrists alone it still cost
-  survival, since it also penalises the corrections those joints make in a step (run 11).
+  survival, since it also penalises the corrections those joints make in a step (run 11). Its ``steady`` form
+  squares the minibatch's mean residual instead, so corrections that average out over the batch cost nothing
+  and only the offset every state shares is pulled.
 
 rsl_rl's PPO adds one auxiliary term to its loss, the mirror loss of its symmetry extension
 (``loss += mirror_loss_coeff * compute_loss(...)`` after the actor's forward on the minibatch); these objects
@@ -55,12 +57,20 @@ class PriorKLLoss(PriorPull):
 
 class ResidualL2Loss(PriorPull):
     """Stage 1a: the mean over the minibatch of ``sum_j (scale_j x mean action_j)^2`` (rad^2), the residual's
-    PD-target offset from the reference joints, over the joints that ``joints`` selects (default all)."""
+    PD-target offset from the reference joints, over the joints that ``joints`` selects (default all); with
+    ``steady``, ``sum_j (scale_j x minibatch mean of mean action_j)^2``: the offset the samples share."""
 
     name = "residual_l2"
 
-    def __init__(self, coef: float, action_scale: Sequence[float] | torch.Tensor, joints: Sequence[bool] | None = None):
+    def __init__(
+        self,
+        coef: float,
+        action_scale: Sequence[float] | torch.Tensor,
+        joints: Sequence[bool] | None = None,
+        steady: bool = False,
+    ):
         super().__init__(coef)
+        self.steady = steady
         scale = torch.as_tensor(action_scale, dtype=torch.float32)
         if joints is not None:
             keep = torch.as_tensor(joints, dtype=torch.bool)
@@ -71,6 +81,8 @@ class ResidualL2Loss(PriorPull):
 
     def compute_loss(self, actor, batch, original_batch_size: int) -> torch.Tensor:
         mean = actor.output_mean[:original_batch_size]
+        if self.steady:
+            mean = mean.mean(0, keepdim=True)
         return (mean * self.action_scale.to(mean.device)).square().sum(-1).mean()
 
 

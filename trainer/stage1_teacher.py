@@ -160,7 +160,8 @@ class TeacherStage(Stage):
         if cfg.teacher_residual_l2:
             joints = cfg.teacher_residual_joints
             keep = joint_selection(joints, F.JOINT_NAMES) if joints else None
-            attach_pull(self.alg, ResidualL2Loss(cfg.teacher_residual_l2, self.env.action_scale, keep))
+            pull = ResidualL2Loss(cfg.teacher_residual_l2, self.env.action_scale, keep, cfg.teacher_residual_steady)
+            attach_pull(self.alg, pull)
         if dist.enabled:
             self.alg.broadcast_parameters()
         self.total_iterations = cfg.iterations

@@ -57,6 +57,10 @@ def test_command_line_switches_reach_the_config():
     assert resolve_config(TeacherArgs(), "teacher").env.sampling_power == 1.0
     with pytest.raises(ValueError, match="sampling-power"):
         resolve_config(TeacherArgs(sampling_power=0.0), "teacher")
+    steady = resolve_config(TeacherArgs(residual_l2=0.1, residual_steady=True), "teacher")
+    assert steady.teacher_residual_steady and not resolve_config(TeacherArgs(), "teacher").teacher_residual_steady
+    with pytest.raises(ValueError, match="residual-steady"):
+        resolve_config(TeacherArgs(residual_steady=True), "teacher")
     assert resolve_config(Stage2Args(hold_fraction=0.5), "stage2").env.hold_fraction == 0.5
     assert resolve_config(Stage2Args(), "stage2").env.hold_fraction == 0.0
     with pytest.raises(ValueError, match="hold-fraction"):

@@ -231,3 +231,19 @@ def test_the_residual_pull_refuses_an_empty_or_mismatched_selection():
     with pytest.raises(ValueError, match="non-empty selection of the 3 joints"):
         ResidualL2Loss(1.0, [0.1, 0.2, 0.3], [True, False])
     assert joint_selection("^left_", ["left_knee", "right_knee", "left_hip"]) == [True, False, True]
+
+
+def test_the_steady_residual_pull_ignores_corrections_that_average_out():
+    import torch
+
+    from trainer.prior_penalty import ResidualL2Loss
+
+    class Actor:
+        output_mean = torch.tensor([[1.0, -2.0], [-1.0, 2.0]])  # two samples' corrections, opposite
+
+    scale = [0.5, 0.1]
+    each = ResidualL2Loss(1.0, scale).compute_loss(Actor, None, 2)
+    steady = ResidualL2Loss(1.0, scale, steady=True).compute_loss(Actor, None, 2)
+    assert float(each) == pytest.approx(0.25 + 0.04) and float(steady) == 0.0
+    Actor.output_mean = torch.tensor([[1.0, -2.0], [1.0, -2.0]])  # a shared offset: both forms pull it
+    assert float(ResidualL2Loss(1.0, scale, steady=True).compute_loss(Actor, None, 2)) == pytest.approx(0.29)
