@@ -69,6 +69,8 @@ class ReferenceClock:
     def enter(self, tick: torch.Tensor, rows_of) -> torch.Tensor:
         """Move to episode ``tick`` (N,): a hold due now on a frame that is not quasi-static is put off by a tick.
         ``rows_of(frames)`` maps clip frames to library rows. Returns the clip frames at ``tick``."""
+        if self.fraction == 0:
+            return self.frame_at(tick)  # no holds: no device syncs
         due = (self.length > 0) & (tick == self.t0)
         if due.any():
             still = self.holdable_rows[rows_of(self.start + self.t0)]

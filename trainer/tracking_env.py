@@ -129,7 +129,10 @@ class TrackingEnv(VecEnv):
 
     def reference(self) -> ReferenceFrames:
         """The reference at the current tick (what the last observation was built against)."""
-        return stand_still(self.motions.frames(self.clip, self.frame), self.clock.holding(self.episode_length_buf))
+        ref = self.motions.frames(self.clip, self.frame)
+        if self.clock.fraction == 0:
+            return ref
+        return stand_still(ref, self.clock.holding(self.episode_length_buf))
 
     def pd_targets(self, actions: torch.Tensor) -> torch.Tensor:
         """Joint PD targets of (teacher) actions: residual on the reference joints or on the default pose."""
