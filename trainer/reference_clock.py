@@ -43,6 +43,11 @@ class ReferenceClock:
         self.length = torch.zeros(num_envs, dtype=torch.long, device=device)
         """Hold length in ticks (0: no hold)."""
 
+    @property
+    def enabled(self) -> bool:
+        """Episodes may hold (``fraction`` > 0); when not, no step pays for holds (no device syncs)."""
+        return self.fraction > 0
+
     def _uniform_ticks(self, bounds: tuple[int, int], n: int) -> torch.Tensor:
         lo, hi = bounds
         return torch.randint(lo, hi + 1, (n,), generator=self.generator, device=self.start.device)
@@ -52,7 +57,7 @@ class ReferenceClock:
         self.start[ids] = start
         self.t0[ids], self.length[ids] = 0, 0
         n = len(ids)
-        if not (draw_holds and self.fraction > 0 and n):
+        if not (draw_holds and self.enabled and n):
             return  # no draws: runs without holds keep their random streams
         hold = torch.rand(n, generator=self.generator, device=self.start.device) < self.fraction
         self.t0[ids] = self._uniform_ticks(self._after, n)
@@ -69,10 +74,8 @@ class ReferenceClock:
     def enter(self, tick: torch.Tensor, rows_of) -> torch.Tensor:
         """Move to episode ``tick`` (N,): a hold due now on a frame that is not quasi-static is put off by a tick.
         ``rows_of(frames)`` maps clip frames to library rows. Returns the clip frames at ``tick``."""
-        if self.fraction == 0:
-            return self.frame_at(tick)  # no holds: no device syncs
         due = (self.length > 0) & (tick == self.t0)
-        if due.any():
+        if self.enabled and due.any():
             still = self.holdable_rows[rows_of(self.start + self.t0)]
             self.t0 = torch.where(due & ~still, self.t0 + 1, self.t0)
         return self.frame_at(tick)

@@ -130,9 +130,7 @@ class TrackingEnv(VecEnv):
     def reference(self) -> ReferenceFrames:
         """The reference at the current tick (what the last observation was built against)."""
         ref = self.motions.frames(self.clip, self.frame)
-        if self.clock.fraction == 0:
-            return ref
-        return stand_still(ref, self.clock.holding(self.episode_length_buf))
+        return stand_still(ref, self.clock.holding(self.episode_length_buf)) if self.clock.enabled else ref
 
     def pd_targets(self, actions: torch.Tensor) -> torch.Tensor:
         """Joint PD targets of (teacher) actions: residual on the reference joints or on the default pose."""
