@@ -119,6 +119,7 @@ class TrackingEnv(VecEnv):
         """(N, 5) keypoint mask; when set, observations include the KP5 tokens of the reference window."""
         self.reset_hooks: list = []
         """Callables ``hook(env_ids)`` run after envs are reset (e.g. to draw a new keypoint mask)."""
+        self._reference: ReferenceFrames | None = None
         self._reset_envs(torch.arange(n, device=self.device))
         self.state = self.backend.state()
         self.obs = self._observe()
@@ -128,9 +129,15 @@ class TrackingEnv(VecEnv):
         return self._obs_dict(self.obs)
 
     def reference(self) -> ReferenceFrames:
-        """The reference at the current tick (what the last observation was built against)."""
-        ref = self.motions.frames(self.clip, self.frame)
-        return stand_still(ref, self.clock.holding(self.episode_length_buf)) if self.clock.enabled else ref
+        """The reference at the current tick (what the last observation was built against).
+
+        Looked up once per tick and kept until the clock advances or envs are reset.
+        """
+        if self._reference is None:
+            ref = self.motions.frames(self.clip, self.frame)
+            holding = self.clock.holding(self.episode_length_buf) if self.clock.enabled else None
+            self._reference = ref if holding is None else stand_still(ref, holding)
+        return self._reference
 
     def pd_targets(self, actions: torch.Tensor) -> torch.Tensor:
         """Joint PD targets of (teacher) actions: residual on the reference joints or on the default pose."""
@@ -156,6 +163,7 @@ class TrackingEnv(VecEnv):
         state = self.backend.state()
         self.episode_length_buf += 1
         self.frame = self.clock.enter(self.episode_length_buf, lambda f: self.motions.rows(self.clip, f))
+        self._reference = None
         ref = self.reference()
         errors = tracking_errors(_pose(state), _pose(ref))
         costs = penalty_costs(
@@ -257,6 +265,7 @@ class TrackingEnv(VecEnv):
         # as if the robot had been commanded to hold its initial pose
         self.last_action[ids] = (qpos[:, 7:] - self.default_joint_pos[ids]) / self.action_scale
         self.episode_length_buf[ids] = 0
+        self._reference = None
         self.episode_return[ids] = 0.0
         self.randomizer.reset_push_timers(ids)
         for hook in self.reset_hooks:

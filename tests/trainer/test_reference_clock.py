@@ -100,3 +100,27 @@ def test_a_held_reference_stands_still_in_the_env():
     torch.testing.assert_close(future, now)  # the future stands still at the held frame
     _, moving, _ = seen[1]
     assert moving.joint_vel.abs().max() > 0  # before the hold the swaying arms move
+
+
+def test_the_env_reference_follows_steps_restarts_and_resets():
+    """The reference is looked up once per tick; it must still be the current tick's after every change."""
+    cfg = train_config("tiny")
+    rand = dataclasses.replace(cfg.env.domain_rand, enabled=False)
+    env_cfg = dataclasses.replace(cfg.env, num_envs=2, domain_rand=rand)
+    env = TrackingEnv(env_cfg, MotionLibrary([swaying_clip(4.0), standing_clip(4.0)]), seed=0)
+
+    def assert_current():
+        fresh = env.motions.frames(env.clip, env.frame)
+        for field in dataclasses.fields(fresh):
+            torch.testing.assert_close(getattr(env.reference(), field.name), getattr(fresh, field.name))
+
+    env.restart(torch.tensor([0, 0]), torch.tensor([10, 40]))
+    assert_current()
+    for _ in range(3):
+        env.step(torch.zeros(2, F.NUM_JOINTS))
+        assert_current()
+    env.restart(torch.tensor([1, 0]), torch.tensor([5, 150]))
+    assert_current()
+    env._reset_envs(torch.tensor([1]), torch.tensor([0]), torch.tensor([60]))
+    assert_current()
+    assert env.frame.tolist() == [5, 60]
