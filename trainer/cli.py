@@ -375,11 +375,20 @@ class ShipArgs:
     """The pipeline folder (OUT of ``anybody-train pipeline``)."""
     out: Path = Path(__file__).resolve().parents[1] / "anybody_studio" / "policy" / "default"
     """Where to write <stage>.pt and manifest.json (default: the package's shipped folder)."""
+    pick: tuple[str, ...] = ()
+    """STAGE=CHECKPOINT: ship this checkpoint (its inference weights) for STAGE instead of PIPELINE/STAGE/final.pt,
+    e.g. ``--pick kp5=runs/kp5/checkpoints/ckpt_000150.pt``."""
 
     def run(self) -> int:
         from trainer.ship import ship
 
-        for e in ship(self.pipeline, self.out):
+        picks = {}
+        for item in self.pick:
+            stage, sep, path = item.partition("=")
+            if not sep or not stage or not path:
+                raise SystemExit(f"--pick {item!r}: expected STAGE=CHECKPOINT")
+            picks[stage] = Path(path)
+        for e in ship(self.pipeline, self.out, picks):
             print(f"{e['file']:24s} {e['stage']:8s} iteration {e['iteration']:>6,}  {e['bytes'] / 1e6:.2f} MB")
         print(f"wrote {self.out}")
         return 0

@@ -34,3 +34,32 @@ def test_ship_refuses_checkpoints_and_empty_folders(pipeline_run, tmp_path):
     save_bundle(load_bundle(pipeline_run / "teacher" / "checkpoints" / "latest.pt"), fake / "teacher" / "final.pt")
     with pytest.raises(BundleError, match="training state"):
         ship(fake, tmp_path / "out")
+
+
+def test_ship_picks_a_checkpoint_and_drops_its_training_state(pipeline_run, tmp_path):
+    ckpt = sorted((pipeline_run / "kp5" / "checkpoints").glob("ckpt_*.pt"))[0]
+    picked = load_bundle(ckpt)
+    assert picked.extra_state  # a checkpoint, resumable
+    out = tmp_path / "default"
+    assert main(["ship", str(pipeline_run), "--out", str(out), "--pick", f"kp5={ckpt}"]) == 0
+    shipped = load_bundle(out / "kp5.pt")
+    assert not shipped.extra_state and shipped.iteration == picked.iteration
+    for name, tensor in picked.weights["kp_encoder"].items():
+        assert (shipped.weights["kp_encoder"][name] == tensor).all()
+    files = {e["file"]: e for e in json.loads((out / "manifest.json").read_text())["bundles"]}
+    assert files["kp5.pt"]["source"] == str(ckpt)
+    assert files["jc.pt"]["source"] == str(pipeline_run / "jc" / "final.pt")  # the other stages as before
+
+
+def test_ship_refuses_a_pick_of_another_stage_and_writes_nothing(pipeline_run, tmp_path):
+    out = tmp_path / "default"
+    jc_ckpt = pipeline_run / "jc" / "checkpoints" / "latest.pt"
+    with pytest.raises(BundleError, match="a jc bundle"):
+        ship(pipeline_run, out, {"kp5": jc_ckpt})
+    with pytest.raises(ValueError, match="unknown stage"):
+        ship(pipeline_run, out, {"kp6": jc_ckpt})
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        ship(pipeline_run, out, {"kp5": tmp_path / "missing.pt"})
+    with pytest.raises(SystemExit, match="STAGE=CHECKPOINT"):
+        main(["ship", str(pipeline_run), "--out", str(out), "--pick", "kp5"])
+    assert not out.exists()
