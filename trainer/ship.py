@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 
 from anybody_studio.atomic_io import atomic_write_text
-from anybody_studio.policy.bundle import BundleError, load_bundle, save_bundle
+from anybody_studio.policy.bundle import Bundle, BundleError, load_bundle, save_bundle
 from trainer.pipeline import STAGE_DIRS
 
 #: Metrics worth keeping in the manifest (the rest stays in the bundle).
@@ -46,7 +46,7 @@ def _summary(name: str, path: Path, source: Path) -> dict:
     }
 
 
-def _check_pick(name: str, path: Path):
+def _check_pick(name: str, path: Path) -> Bundle:
     """The bundle of a picked checkpoint, refused unless it belongs to stage ``name``."""
     if name not in STAGE_DIRS:
         raise ValueError(f"--pick {name}=...: unknown stage (one of {', '.join(STAGE_DIRS)})")

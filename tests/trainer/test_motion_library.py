@@ -14,7 +14,7 @@ def test_library_packs_clips_at_control_rate():
     assert lib.length.tolist()[0] == 100
     assert abs(lib.length.tolist()[1] - 100) <= 1
     f = lib.frames(torch.tensor([0, 1]), torch.tensor([10, 10_000]))  # past the end: clamped
-    torch.testing.assert_close(f.joint_pos[0], torch.as_tensor(a.joint_pos[10], dtype=torch.float32))
+    torch.testing.assert_close(f.joint_pos[0], torch.tensor(a.joint_pos[10], dtype=torch.float32))
     assert f.body_pos_w.shape == (2, 30, 3)
 
 
