@@ -50,7 +50,7 @@ def _check_pick(name: str, path: Path) -> Bundle:
     """The bundle of a picked checkpoint, refused unless it belongs to stage ``name``."""
     if name not in STAGE_DIRS:
         raise ValueError(f"--pick {name}=...: unknown stage (one of {', '.join(STAGE_DIRS)})")
-    if not Path(path).is_file():
+    if not path.is_file():
         raise FileNotFoundError(f"--pick {name}={path}: no such file")
     bundle = load_bundle(path)
     stage = f"stage3-{bundle.task}" if bundle.stage == "residual" else bundle.stage
@@ -65,9 +65,10 @@ def ship(pipeline: Path, out: Path, picks: dict[str, Path] | None = None) -> lis
     ``picks`` maps stage names to checkpoints (or bundles) shipped instead of ``pipeline/<stage>/final.pt``.
     """
     pipeline, out = Path(pipeline), Path(out)
-    picked = {name: _check_pick(name, Path(path)) for name, path in (picks or {}).items()}
+    picks = {name: Path(path) for name, path in (picks or {}).items()}
+    picked = {name: _check_pick(name, path) for name, path in picks.items()}
     sources = {name: pipeline / name / "final.pt" for name in STAGE_DIRS if (pipeline / name / "final.pt").is_file()}
-    sources.update({name: Path(path) for name, path in (picks or {}).items()})
+    sources.update(picks)
     if not sources:
         raise FileNotFoundError(f"{pipeline}: no finished stage (no */final.pt of {', '.join(STAGE_DIRS)})")
     entries = []

@@ -135,8 +135,9 @@ class TrackingEnv(VecEnv):
         """
         if self._reference is None:
             ref = self.motions.frames(self.clip, self.frame)
-            holding = self.clock.holding(self.episode_length_buf) if self.clock.enabled else None
-            self._reference = ref if holding is None else stand_still(ref, holding)
+            if self.clock.enabled:
+                ref = stand_still(ref, self.clock.holding(self.episode_length_buf))
+            self._reference = ref
         return self._reference
 
     def pd_targets(self, actions: torch.Tensor) -> torch.Tensor:
