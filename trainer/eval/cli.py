@@ -4,6 +4,7 @@
     anybody-eval survival --checkpoint runs/kp5/final.pt --teacher runs/teacher/final.pt --split all --out eval/s
     anybody-eval tasks --checkpoint runs/kp5/final.pt --stage3 runs/reach/final.pt runs/writing/final.pt --out eval/t2
     anybody-eval studio --checkpoint runs/kp5/final.pt --out eval/studio
+    anybody-eval steering --checkpoint runs/kp5/checkpoints/ckpt_000150.pt runs/kp5/final.pt --out eval/steer
 
 Each writes OUT/<table>.md (ours beside the paper), OUT/<table>.json (every number) and PNG plots.
 Definitions: docs/evaluation.md.
@@ -20,6 +21,7 @@ import torch
 import tyro
 
 from anybody_studio.policy.bundle import BundleError, load_bundle
+from trainer.eval.steering import DEFAULT_MODES as DEFAULT_STEERING_MODES
 
 
 def _bundle_info(path: Path, bundle) -> dict:
@@ -265,7 +267,54 @@ class StudioArgs:
         return 0
 
 
-COMMANDS = {"tracking": TrackingArgs, "survival": SurvivalArgs, "tasks": TasksArgs, "studio": StudioArgs}
+@dataclass(frozen=True)
+class SteeringArgs:
+    """Score and rank checkpoints by many studio drags under chosen mask modes (picking a checkpoint)."""
+
+    checkpoint: tuple[Path, ...]
+    """KP5 bundles or stage checkpoints to compare (one or more)."""
+    out: Path
+    """Folder for steering.md and steering.json."""
+    modes: tuple[str, ...] = DEFAULT_STEERING_MODES
+    """Mask modes to drag in (fixed modes that show a wrist or the torso)."""
+    device: str = "cpu"
+    """Torch device of the networks."""
+
+    def run(self) -> int:
+        from anybody_studio.atomic_io import atomic_write_text
+        from anybody_studio.policy.controller import KeypointController
+        from trainer.eval.report import write_json
+        from trainer.eval.steering import mode_drags, steer, steering_json, steering_markdown
+
+        if not self.checkpoint:
+            raise ValueError("--checkpoint needs at least one bundle")
+        for mode in self.modes:
+            mode_drags(mode)
+        bundles = {}
+        for path in self.checkpoint:
+            bundle = load_bundle(path)
+            if not bundle.has("kp_encoder"):
+                raise BundleError(f"{path} is a {bundle.stage} bundle without a KP5 encoder")
+            bundles[str(path)] = bundle
+        scores = {}
+        for label, bundle in bundles.items():
+            scores[label] = steer(lambda b=bundle: KeypointController(b, self.device), self.modes)
+            print(f"[steering] {label} done", file=sys.stderr, flush=True)
+        header = {"bundles": {label: _bundle_info(Path(label), b) for label, b in bundles.items()}}
+        self.out.mkdir(parents=True, exist_ok=True)
+        write_json(self.out / "steering.json", steering_json(scores, header))
+        atomic_write_text(self.out / "steering.md", steering_markdown(scores))
+        print(f"wrote {self.out / 'steering.md'}")
+        return 0
+
+
+COMMANDS = {
+    "tracking": TrackingArgs,
+    "survival": SurvivalArgs,
+    "tasks": TasksArgs,
+    "studio": StudioArgs,
+    "steering": SteeringArgs,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

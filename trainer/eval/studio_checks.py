@@ -86,9 +86,19 @@ def check_stand(model, make_controller, seconds: float) -> StandResult:
 
 
 def check_drag(
-    model, make_controller, keypoint: str, offset: Sequence[float], settle_s=1.0, drag_s=1.0, hold_s=3.0
+    model,
+    make_controller,
+    keypoint: str,
+    offset: Sequence[float],
+    settle_s=1.0,
+    drag_s=1.0,
+    hold_s=3.0,
+    mode: str | None = None,
 ) -> DragResult:
+    """Drag ``keypoint`` by ``offset``; ``mode`` picks the mask mode first (default: the session's, full)."""
     session, counter = _session(model, make_controller)
+    if mode is not None:
+        session.apply(C.SetMaskMode(mode))
     for _ in range(_ticks(settle_s)):
         session.tick()
     i = F.KP5.index(keypoint)
