@@ -73,7 +73,8 @@ def test_cli_ranks_checkpoints_and_refuses_bad_input_before_simulating(tmp_path,
     assert main(["steering", "--checkpoint", str(bundle), "--modes", "torso", "--out", str(out)]) == 0
     data = json.loads((out / "steering.json").read_text())
     assert data["ranking"] == [str(bundle)] and data["checkpoints"][str(bundle)][0]["drags"] == 6
-    assert f"| 1 | `{bundle}` |" in (out / "steering.md").read_text()
+    text = (out / "steering.md").read_text()
+    assert f"| 1 | 1 | `{bundle}` |" in text and "| torso | torso | +0/+0/-30 |" in text
     assert main(["steering", "--checkpoint", str(bundle), "--modes", "both-ankles", "--out", str(tmp_path / "x")]) == 2
     assert "shows no wrist or torso" in capsys.readouterr().err
     jc = save_bundle(make_untrained_bundle("tiny", "jc"), tmp_path / "jc.pt")

@@ -57,7 +57,7 @@ def mode_drags(mode: str) -> list[tuple[str, tuple[float, float, float]]]:
     for name, visible in zip(F.KP5, FIXED_MASK_MODES[mode], strict=True):
         if visible and name.endswith("wrist"):
             flip = 1.0 if name == "right_wrist" else -1.0
-            drags += [(name, (x, flip * y, z)) for x, y, z in WRIST_OFFSETS]
+            drags += [(name, (x, flip * y if y else 0.0, z)) for x, y, z in WRIST_OFFSETS]
         elif visible and name == "torso":
             drags += [(name, offset) for offset in TORSO_OFFSETS]
     if not drags:
@@ -125,7 +125,8 @@ def _cm(value: float | None) -> str:
 
 
 def steering_markdown(scores: dict[str, list[ModeScore]]) -> str:
-    modes = [s.mode for s in next(iter(scores.values()))]
+    labels = list(scores)  # in the order given: #1, #2, ...
+    modes = [s.mode for s in scores[labels[0]]]
     lines = [
         "# Steering (studio drags per mask mode, headless)",
         "",
@@ -133,21 +134,29 @@ def steering_markdown(scores: dict[str, list[ModeScore]]) -> str:
         "the drags that did not fall. Best first (fewest falls, then mean error). Definitions: "
         "docs/evaluation.md (steering).",
         "",
-        "| rank | checkpoint | " + " | ".join(f"{m}: falls | err. mean / worst | followed" for m in modes) + " |",
-        "|---|---|" + "---|---|---|" * len(modes),
+        "| rank | # | checkpoint | " + " | ".join(f"{m}: falls | err. mean / worst | followed" for m in modes) + " |",
+        "|---|---|---|" + "---|---|---|" * len(modes),
     ]
     for place, label in enumerate(rank(scores), 1):
         cells = []
         for s in scores[label]:
             share = "--" if s.mean_followed_share is None else f"{s.mean_followed_share:.2f}"
             cells += [f"{s.falls} / {s.drags}", f"{_cm(s.mean_final_error_m)} / {_cm(s.worst_final_error_m)}", share]
-        lines.append(f"| {place} | `{label}` | " + " | ".join(cells) + " |")
-    lines += ["", "## Final error per drag (cm; F: fell)", ""]
-    for label in scores:
-        lines.append(f"`{label}`")
-        lines.append("")
-        for s in scores[label]:
-            errors = " ".join("F" if r.falls else f"{r.final_error_m * 100:.0f}" for r in s.results)
-            lines.append(f"- {s.mode}: {errors}")
-        lines.append("")
-    return "\n".join(lines)
+        lines.append(f"| {place} | {labels.index(label) + 1} | `{label}` | " + " | ".join(cells) + " |")
+    columns = " | ".join(f"#{n}" for n in range(1, len(labels) + 1))
+    lines += [
+        "",
+        "## Final error per drag (cm; F: fell)",
+        "",
+        f"| mode | keypoint | offset (cm, world x/y/z) | {columns} |",
+        "|---|---|---|" + "---|" * len(labels),
+    ]
+    for m, mode in enumerate(modes):
+        for d, first in enumerate(scores[labels[0]][m].results):
+            offset = "/".join(f"{v * 100:+.0f}" for v in first.offset_m)
+            cells = []
+            for label in labels:
+                r = scores[label][m].results[d]
+                cells.append("F" if r.falls else f"{r.final_error_m * 100:.0f}")
+            lines.append(f"| {mode} | {first.keypoint} | {offset} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
