@@ -29,6 +29,14 @@ def _bundle_info(path: Path, bundle) -> dict:
             "task": bundle.task}  # fmt: skip
 
 
+def _load_kp5(path: Path):
+    """The bundle at ``path``; a BundleError when it has no KP5 encoder."""
+    bundle = load_bundle(path)
+    if not bundle.has("kp_encoder"):
+        raise BundleError(f"{path} is a {bundle.stage} bundle without a KP5 encoder")
+    return bundle
+
+
 def _progress(label: str):
     def report(done: int, total: int) -> None:
         print(f"[{label}] {done}/{total} episodes", file=sys.stderr, flush=True)
@@ -41,9 +49,7 @@ def _row_policies(args):
     from trainer.eval.tables import select_rows
 
     rows = select_rows(args.rows, with_teacher=args.teacher is not None)
-    kp = load_bundle(args.checkpoint)
-    if not kp.has("kp_encoder"):
-        raise BundleError(f"{args.checkpoint} is a {kp.stage} bundle without a KP5 encoder")
+    kp = _load_kp5(args.checkpoint)
     jc_path = args.jc if args.jc is not None else (args.checkpoint if kp.has("jc_encoder") else None)
     jc = load_bundle(jc_path) if jc_path is not None else None
     run_teacher = args.teacher is not None and (not args.rows or "teacher" in args.rows)
@@ -207,9 +213,7 @@ class TasksArgs:
 
         if self.episodes < 1:
             raise ValueError("--episodes must be at least 1")
-        kp = load_bundle(self.checkpoint)
-        if not kp.has("kp_encoder"):
-            raise BundleError(f"{self.checkpoint} is a {kp.stage} bundle without a KP5 encoder")
+        kp = _load_kp5(self.checkpoint)
         finetuned = []
         for path in self.stage3:
             b = load_bundle(path)
@@ -290,12 +294,7 @@ class SteeringArgs:
             raise ValueError("--checkpoint needs at least one bundle")
         for mode in self.modes:
             mode_drags(mode)
-        bundles = {}
-        for path in self.checkpoint:
-            bundle = load_bundle(path)
-            if not bundle.has("kp_encoder"):
-                raise BundleError(f"{path} is a {bundle.stage} bundle without a KP5 encoder")
-            bundles[str(path)] = bundle
+        bundles = {str(path): _load_kp5(path) for path in self.checkpoint}
         scores = {}
         for label, bundle in bundles.items():
             scores[label] = steer(lambda b=bundle: KeypointController(b, self.device), self.modes)
