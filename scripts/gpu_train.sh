@@ -15,7 +15,8 @@
 # Settings (environment): TRAIN_SECONDS (420), NUM_ENVS (4096), PRESET (cpu: the shipped networks' sizes),
 # INIT (the shipped teacher; "" trains from scratch), DEVICE (cuda; cpu runs the same steps on the CPU
 # backend, which is how tests/scripts check this script), SKIP_GPU_INSTALL (1: use what is installed),
-# TRAIN_ARGS (more stage1-teacher options; default: the shipped teacher's recipe, docs/training.md run 10).
+# TRAIN_ARGS (more stage1-teacher options; default: the shipped teacher's recipe, docs/training.md run 10, without the
+# entropy bonus, which only pushes the std up in a warm start: run 14).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT="${OUT:-/tmp/anybody_gpu_train}"
@@ -24,7 +25,7 @@ NUM_ENVS="${NUM_ENVS:-4096}"
 PRESET="${PRESET:-cpu}"
 INIT="${INIT-anybody_studio/policy/default/teacher.pt}"
 DEVICE="${DEVICE:-cuda}"
-read -ra train_args <<< "${TRAIN_ARGS---joint-pos-reward 10 1.0 --sampling-power 3}"
+read -ra train_args <<< "${TRAIN_ARGS---joint-pos-reward 10 1.0 --sampling-power 3 --entropy-coef 0}"
 source scripts/gpu_env.sh
 
 run="$OUT/teacher"
