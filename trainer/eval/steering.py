@@ -125,6 +125,8 @@ def _cm(value: float | None) -> str:
 
 
 def steering_markdown(scores: dict[str, list[ModeScore]]) -> str:
+    from trainer.eval.studio_checks import offset_cm
+
     labels = list(scores)  # in the order given: #1, #2, ...
     modes = [s.mode for s in scores[labels[0]]]
     lines = [
@@ -153,7 +155,7 @@ def steering_markdown(scores: dict[str, list[ModeScore]]) -> str:
     ]
     for m, mode in enumerate(modes):
         for d, first in enumerate(scores[labels[0]][m].results):
-            offset = "/".join(f"{v * 100:+.0f}" for v in first.offset_m)
+            offset = offset_cm(first.offset_m)
             cells = []
             for label in labels:
                 r = scores[label][m].results[d]

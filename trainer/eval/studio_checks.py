@@ -129,6 +129,11 @@ def run_studio_checks(make_controller, stand_s: float = 60.0, drags=DEFAULT_DRAG
     return {"stand": asdict(stand), "drags": [asdict(r) for r in results]}
 
 
+def offset_cm(offset_m) -> str:
+    """A drag offset as the reports write it: signed centimetres, world x/y/z (e.g. ``+10/+0/-15``)."""
+    return "/".join(f"{v * 100:+.0f}" for v in offset_m)
+
+
 def studio_markdown(checks: dict, bundle_label: str) -> str:
     s = checks["stand"]
     lines = [
@@ -143,7 +148,7 @@ def studio_markdown(checks: dict, bundle_label: str) -> str:
         "|---|---|---|---|---|",
     ]
     for d in checks["drags"]:
-        off = "/".join(f"{v * 100:+.0f}" for v in d["offset_m"])
+        off = offset_cm(d["offset_m"])
         length = float(np.linalg.norm(d["offset_m"])) * 100
         if d["falls"]:
             followed = error = "fell"
