@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from anybody_studio.editor.mask_modes import MASK_MODES
 from anybody_studio.robot import facts as F
 from anybody_studio.robot.model import build_model
 from anybody_studio.server import commands as C
@@ -96,6 +97,8 @@ def check_drag(
     mode: str | None = None,
 ) -> DragResult:
     """Drag ``keypoint`` by ``offset``; ``mode`` picks the mask mode first (default: the session's, full)."""
+    if mode is not None and mode not in MASK_MODES:  # the session would only post a notice and keep its mask
+        raise ValueError(f"unknown mask mode {mode!r}; choose one of {', '.join(MASK_MODES)}")
     session, counter = _session(model, make_controller)
     if mode is not None:
         session.apply(C.SetMaskMode(mode))
