@@ -187,6 +187,10 @@ class TrackingArgs(WarmStartArgs):
     hold_fraction: float | None = None
     """Share of episodes whose reference stops once at a still frame for 1-4 s and then goes on, as a studio
     drag leaves the keypoints (default: the preset's, 0; not in the paper)."""
+    sampling_power: float | None = None
+    """Start draws go with each 1 s segment's failure rate raised to this power (default 1: proportional).
+    Larger values put more of the samples on the clips that fail most. In 1b and 2 the failures are those of
+    the executed (teacher's or student's) actions."""
 
 
 @dataclass(frozen=True)
@@ -214,9 +218,6 @@ class TeacherArgs(TrackingArgs):
     residual_steady: bool = False
     """--residual-l2 squares the minibatch's mean residual per joint, the offset all samples share, so the
     corrections a joint makes in a step (which average out) go unpenalised."""
-    sampling_power: float | None = None
-    """Start draws go with each 1 s segment's failure rate raised to this power (default 1: proportional).
-    Larger values put more of the samples on the clips that fail most."""
 
     def run(self) -> int:
         from trainer.motion_library import MotionLibrary

@@ -55,6 +55,8 @@ def test_command_line_switches_reach_the_config():
         resolve_config(TeacherArgs(joint_pos_reward=(1.0, 0.0)), "teacher")
     assert resolve_config(TeacherArgs(sampling_power=3.0), "teacher").env.sampling_power == 3.0
     assert resolve_config(TeacherArgs(), "teacher").env.sampling_power == 1.0
+    assert resolve_config(Stage2Args(sampling_power=3.0), "stage2").env.sampling_power == 3.0
+    assert resolve_config(DistillArgs(sampling_power=2.0), "distill").env.sampling_power == 2.0
     with pytest.raises(ValueError, match="sampling-power"):
         resolve_config(TeacherArgs(sampling_power=0.0), "teacher")
     steady = resolve_config(TeacherArgs(residual_l2=0.1, residual_steady=True), "teacher")
