@@ -147,6 +147,7 @@ class DistillationStage(Stage):
         out = self.stats.summary()
         out.update(losses)
         out.update(self.extra_metrics(data))
+        out.update(self.env.sampler.summary())  # fail_rate follows the draws; sampler/mean_failure compares runs
         out.update({"distill/teacher_mix": beta, "perf/collect_s": t1 - t0, "perf/update_s": time.time() - t1})
         return out
 

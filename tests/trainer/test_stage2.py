@@ -53,6 +53,7 @@ def test_tiny_stage2_writes_a_kp5_bundle_the_controller_runs(jc_bundle, small_co
     assert st["state"] == "finished"
     assert "cos_align" in st["metrics"] and st["metrics"]["masking/phase"] == 3
     assert any(k.startswith("mode_cos/") for k in st["metrics"])
+    assert "sampler/mean_failure" in st["metrics"]  # comparable across runs, unlike fail_rate
     b = load_bundle(out / "final.pt")
     assert b.stage == "kp5" and b.has("kp_encoder") and b.has("decoder")
     # the decoder is the frozen stage-1 decoder
