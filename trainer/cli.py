@@ -320,6 +320,16 @@ class PipelineArgs(StageArgs):
     init_from: Path | None = None
     """Warm-start every stage from the bundles in this folder: a shipped set (<stage>.pt, e.g.
     anybody_studio/policy/default) or an earlier pipeline folder (<stage>/final.pt); stages it lacks start fresh."""
+    teacher_args: str = ""
+    """Further options of stage 1a, as its own command takes them, written with "=", e.g.
+    ``--teacher-args="--sampling-power 3 --joint-pos-reward 10 1.0"`` (``--out`` and ``--resume`` are the
+    pipeline's)."""
+    jc_args: str = ""
+    """Further options of stage 1b (``stage1-distill``), e.g. ``--jc-args="--sampling-power 3"``."""
+    kp5_args: str = ""
+    """Further options of stage 2, e.g. ``--kp5-args="--sampling-power 3 --hold-fraction 0.5"``."""
+    stage3_args: str = ""
+    """Further options of stage 3, for every task, e.g. ``--stage3-args="--no-domain-rand --prior-kl 0.1"``."""
 
     def run(self) -> int:
         from trainer.pipeline import run_pipeline

@@ -1,13 +1,18 @@
 """``anybody-train pipeline``: 1a -> 1b -> 2 -> 3 (every task) in one run folder, resumable after any stop.
 
 Layout: ``OUT/teacher``, ``OUT/jc``, ``OUT/kp5``, ``OUT/stage3-<task>``. A stage whose ``final.pt`` exists is
-skipped; one with checkpoints resumes from them. A stopped or failed stage stops the pipeline.
+skipped; one with checkpoints resumes from them. A stopped or failed stage stops the pipeline. Options of one
+stage alone go through ``--teacher-args``, ``--jc-args``, ``--kp5-args`` and ``--stage3-args`` (checked before
+anything trains).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import shlex
 from pathlib import Path
+
+import tyro
 
 from trainer.tasks import TASKS
 
@@ -18,7 +23,7 @@ def pipeline_commands(args, out: Path) -> list[tuple[str, object]]:
     """(run folder name, stage args) for every stage, in order, sharing ``args``' common options."""
     from trainer.cli import DistillArgs, Stage2Args, Stage3Args, TeacherArgs
 
-    own = ("out", "iterations", "stage_iterations", "init_from")
+    own = ("out", "iterations", "stage_iterations", "init_from", "teacher_args", "jc_args", "kp5_args", "stage3_args")
     common = {f.name: getattr(args, f.name) for f in dataclasses.fields(args) if f.name not in own}
     n1a, n1b, n2, n3 = args.stage_iterations or (None,) * 4
 
@@ -34,7 +39,22 @@ def pipeline_commands(args, out: Path) -> list[tuple[str, object]]:
     for task in TASKS:
         name, kp5 = f"stage3-{task}", out / "kp5" / "final.pt"
         cmds.append((name, Stage3Args(out=out / name, task=task, kp5=kp5, iterations=n3, init=init(name), **common)))
-    return cmds
+    extra = {"teacher": ("--teacher-args", args.teacher_args), "jc": ("--jc-args", args.jc_args),
+             "kp5": ("--kp5-args", args.kp5_args)}  # fmt: skip
+    return [(name, with_options(a, *extra.get(name, ("--stage3-args", args.stage3_args)))) for name, a in cmds]
+
+
+def with_options(stage_args, flag: str, text: str):
+    """``stage_args`` with the options in ``text`` (the stage's own command-line syntax) applied on top."""
+    if not text.strip():
+        return stage_args
+    try:
+        parsed = tyro.cli(type(stage_args), args=shlex.split(text), default=stage_args, console_outputs=False)
+    except SystemExit:
+        raise ValueError(f"{flag} {text!r}: not options of that stage (its --help lists them)") from None
+    if parsed.out != stage_args.out or parsed.resume != stage_args.resume:
+        raise ValueError(f"{flag} {text!r}: --out and --resume are the pipeline's, not a stage's")
+    return parsed
 
 
 def init_bundle(folder: Path, name: str) -> Path | None:
@@ -48,7 +68,12 @@ def init_bundle(folder: Path, name: str) -> Path | None:
 
 
 def run_pipeline(args, out: Path) -> int:
-    for name, stage_args in pipeline_commands(args, out):
+    from trainer.cli import resolve_config
+
+    commands = pipeline_commands(args, out)
+    for name, stage_args in commands:  # every stage's options are checked before the first one trains
+        resolve_config(stage_args, {"teacher": "teacher", "jc": "distill", "kp5": "stage2"}.get(name, "stage3"))
+    for name, stage_args in commands:
         run = out / name
         if (run / "final.pt").is_file():
             print(f"[pipeline] {name}: done ({run / 'final.pt'}), skipped", flush=True)
