@@ -320,6 +320,10 @@ class PipelineArgs(StageArgs):
     init_from: Path | None = None
     """Warm-start every stage from the bundles in this folder: a shipped set (<stage>.pt, e.g.
     anybody_studio/policy/default) or an earlier pipeline folder (<stage>/final.pt); stages it lacks start fresh."""
+    stages: tuple[str, ...] = ()
+    """Run only these stages, in pipeline order: teacher, jc, kp5, stage3 (every task) or stage3-<task>
+    (default: all). A stage whose input is not made by a selected stage needs it on disk, e.g. ``--stages jc kp5
+    stage3 --jc-args="--teacher anybody_studio/policy/default/teacher.pt"`` trains the students of a given teacher."""
     teacher_args: str = ""
     """Further options of stage 1a, as its own command takes them, written with "=", e.g.
     ``--teacher-args="--sampling-power 3 --joint-pos-reward 10 1.0"`` (``--out`` and ``--resume`` are the

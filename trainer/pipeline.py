@@ -23,7 +23,8 @@ def pipeline_commands(args, out: Path) -> list[tuple[str, object]]:
     """(run folder name, stage args) for every stage, in order, sharing ``args``' common options."""
     from trainer.cli import DistillArgs, Stage2Args, Stage3Args, TeacherArgs
 
-    own = ("out", "iterations", "stage_iterations", "init_from", "teacher_args", "jc_args", "kp5_args", "stage3_args")
+    own = ("out", "iterations", "stage_iterations", "init_from", "stages")
+    own += ("teacher_args", "jc_args", "kp5_args", "stage3_args")
     common = {f.name: getattr(args, f.name) for f in dataclasses.fields(args) if f.name not in own}
     n1a, n1b, n2, n3 = args.stage_iterations or (None,) * 4
 
@@ -67,10 +68,33 @@ def init_bundle(folder: Path, name: str) -> Path | None:
     return None
 
 
+def selected_stages(commands: list[tuple[str, object]], stages: tuple[str, ...]) -> list[tuple[str, object]]:
+    """The ``commands`` that ``stages`` names (``stage3`` is every task), in pipeline order; each one's input
+    bundle must be made by an earlier selected stage or exist already."""
+    if not stages:
+        return commands
+    known = {"stage3", *STAGE_DIRS}
+    unknown = [s for s in stages if s not in known]
+    if unknown:
+        raise ValueError(f"--stages {' '.join(unknown)}: unknown (known: {', '.join(sorted(known))})")
+    chosen = [(n, a) for n, a in commands if n in stages or (n.startswith("stage3-") and "stage3" in stages)]
+    made: set[Path] = set()
+    for name, a in chosen:
+        for option in ("teacher", "jc", "kp5"):
+            source = getattr(a, option, None)
+            if isinstance(source, Path) and source not in made and not source.is_file():
+                raise ValueError(
+                    f"--stages: {name} needs {source}, which does not exist and no selected stage makes; add the "
+                    f"stage that makes it or name a bundle with that stage's --{option} (e.g. through --*-args)"
+                )
+        made.add(a.out / "final.pt")
+    return chosen
+
+
 def run_pipeline(args, out: Path) -> int:
     from trainer.cli import resolve_config
 
-    commands = pipeline_commands(args, out)
+    commands = selected_stages(pipeline_commands(args, out), args.stages)
     for name, stage_args in commands:  # every stage's options are checked before the first one trains
         resolve_config(stage_args, {"teacher": "teacher", "jc": "distill", "kp5": "stage2"}.get(name, "stage3"))
     for name, stage_args in commands:

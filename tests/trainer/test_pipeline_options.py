@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -57,3 +58,24 @@ def test_bad_stage_options_fail_before_anything_trains(small_corpus, tmp_path, c
     assert main(args) == 2
     assert message in capsys.readouterr().err
     assert not (out / "teacher").exists()  # the first stage never started
+
+
+def test_stages_runs_the_named_stages_on_a_given_input(pipeline_run, small_corpus, tmp_path, capsys):
+    out = tmp_path / "students"
+    jc = pipeline_run / "jc" / "final.pt"
+    args = ["pipeline", "--preset", "tiny", "--motions", str(small_corpus), "--out", str(out),
+            "--stage-iterations", "1", "1", "1", "1", "--stages", "kp5", "stage3-reach", f"--kp5-args=--jc {jc}"]  # fmt: skip
+    assert main(args) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["kp5", "stage3-reach"]
+    assert json.loads((out / "kp5" / "config.json").read_text())["args"]["jc"] == str(jc)
+    assert json.loads((out / "stage3-reach" / "config.json").read_text())["args"]["kp5"] == str(out / "kp5" / "final.pt")
+
+
+def test_stages_without_their_input_or_with_an_unknown_name_are_refused(small_corpus, tmp_path, capsys):
+    out = tmp_path / "pipe"
+    base = ["pipeline", "--preset", "tiny", "--motions", str(small_corpus), "--out", str(out), "--stages"]
+    assert main([*base, "jc", "kp5"]) == 2
+    assert f"jc needs {out / 'teacher' / 'final.pt'}, which does not exist" in capsys.readouterr().err
+    assert main([*base, "stage2"]) == 2
+    assert "--stages stage2: unknown" in capsys.readouterr().err
+    assert not out.exists()
