@@ -68,7 +68,8 @@ def test_stages_runs_the_named_stages_on_a_given_input(pipeline_run, small_corpu
     assert main(args) == 0
     assert sorted(p.name for p in out.iterdir()) == ["kp5", "stage3-reach"]
     assert json.loads((out / "kp5" / "config.json").read_text())["args"]["jc"] == str(jc)
-    assert json.loads((out / "stage3-reach" / "config.json").read_text())["args"]["kp5"] == str(out / "kp5" / "final.pt")
+    reach = json.loads((out / "stage3-reach" / "config.json").read_text())
+    assert reach["args"]["kp5"] == str(out / "kp5" / "final.pt")
 
 
 def test_stages_without_their_input_or_with_an_unknown_name_are_refused(small_corpus, tmp_path, capsys):
