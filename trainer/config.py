@@ -252,10 +252,12 @@ def _cpu() -> TrainConfig:
         stage3_critic_warmup=20,
         # Stage 3 on 6k samples per iteration: without a pull toward the prior, the corrector's weights follow the
         # batches' noise and the policy drifts off the encoder within 20-30 iterations at any actor lr of 3e-5 or
-        # more; KL(pi || prior) at 0.3 holds it at lr 1e-4 (docs/training.md, runs 4-5).
+        # more; KL(pi || prior) holds it at lr 1e-4 (docs/training.md, runs 4-5). At 0.3 it also held the reach
+        # corrector of a good KP5 where it started (80 iterations, no change); 0.03 let reach and writing improve
+        # for 150-480 iterations without a fall (run 16).
         stage3_lr=1e-4,
         stage3_lr_schedule="fixed",
-        stage3_prior_kl=0.3,
+        stage3_prior_kl=0.03,
         stage3_critic_lr=1e-3,
         env=EnvConfig(num_envs=256),
         # 6k samples per iteration make the KL noisy: the adaptive schedule collapses the lr on 2 cores, a fixed
