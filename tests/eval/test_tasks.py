@@ -7,7 +7,7 @@ import pytest
 
 from anybody_studio.policy.bundle import make_untrained_bundle, save_bundle
 from trainer.eval.cli import main
-from trainer.eval.tables import TASK_ROWS
+from trainer.eval.tables import TASK_ROWS, select_task_rows
 from trainer.eval.tasks import TaskEvalConfig, configure_for_eval, evaluate_tasks, task_env_config
 from trainer.tasks import make_task
 from trainer.tasks.base import KeypointTaskEnv
@@ -91,3 +91,28 @@ def test_bad_stage3_bundles_fail_with_a_reason(tiny_kp5_bundle, stage3_bundles, 
     assert "not a stage-3 residual bundle" in capsys.readouterr().err
     assert main([*base[:5], "--episodes", "0"]) == 2
     assert "at least 1" in capsys.readouterr().err
+
+
+def test_a_row_run_alone_plays_the_episodes_it_plays_in_the_full_table():
+    kp = make_untrained_bundle("tiny", "kp5", seed=3)
+    cfg = TaskEvalConfig(episodes=1, seed=5, num_threads=1, bootstrap=20)
+    full = evaluate_tasks(kp, [], cfg)
+    alone = evaluate_tasks(kp, [], cfg, rows=select_task_rows(("writing",)))
+    assert [r.row.key for r in alone.rows] == ["writing"]
+    assert alone.rows[0].cells["without_rl"].episodes == full.rows[-1].cells["without_rl"].episodes
+    assert [r.key for r in select_task_rows(("reach",))] == [r.key for r in TASK_ROWS if r.task == "reach"]
+
+
+def test_tasks_rows_option_writes_only_those_rows_and_refuses_bad_names(
+    tiny_kp5_bundle, stage3_bundles, tmp_path, capsys
+):
+    out = tmp_path / "w"
+    base = ["tasks", "--checkpoint", str(tiny_kp5_bundle), "--out", str(out), "--episodes", "1", "--num-threads", "1",
+            "--bootstrap", "20"]  # fmt: skip
+    assert main([*base, "--rows", "writing", "--stage3", str(stage3_bundles["writing"])]) == 0
+    data = json.loads((out / "tasks.json").read_text())
+    assert [r["key"] for r in data["rows"]] == ["writing"] and data["rows"][0]["ours"]["with_rl"]["episodes"] == 1
+    assert main([*base, "--rows", "typing"]) == 2
+    assert "unknown task row(s) typing" in capsys.readouterr().err
+    assert main([*base, "--rows", "writing", "--stage3", str(stage3_bundles["reach"])]) == 2
+    assert "run no row of the task of" in capsys.readouterr().err

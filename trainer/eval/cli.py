@@ -193,6 +193,9 @@ class TasksArgs:
     """Stage-3 (residual) bundles; each is evaluated on its own task (the bundle's ``task``)."""
     episodes: int = 200
     """Episodes per table row and policy."""
+    rows: tuple[str, ...] = ()
+    """Run only these rows: reach_open, reach_barrier, reach_low_clearance, reach_container, writing, or a task
+    (reach, writing) for all of its rows (default: every row). A row plays the same episodes as in the full table."""
     seed: int = 0
     """Seed of the task envs (same episodes for every policy) and of the bootstrap."""
     batch_size: int = 256
@@ -208,6 +211,7 @@ class TasksArgs:
         from anybody_studio.atomic_io import atomic_write_text
         from trainer.eval.plots import plot_tasks
         from trainer.eval.report import write_json
+        from trainer.eval.tables import select_task_rows
         from trainer.eval.task_report import tasks_json, tasks_markdown
         from trainer.eval.tasks import TaskEvalConfig, evaluate_tasks
 
@@ -220,12 +224,16 @@ class TasksArgs:
             if b.stage != "residual" or not b.has("corrector"):
                 raise BundleError(f"{path} is a {b.stage} bundle, not a stage-3 residual bundle")
             finetuned.append((str(path), b))
+        rows = select_task_rows(self.rows)
+        unused = [str(p) for p, b in finetuned if self.rows and b.task not in {r.task for r in rows}]
+        if unused:
+            raise ValueError(f"--rows {' '.join(self.rows)} run no row of the task of {', '.join(unused)}")
         cfg = TaskEvalConfig(**_run_config(self), episodes=self.episodes, bootstrap=self.bootstrap)
 
         def progress(row: str, column: str) -> None:
             print(f"[tasks] {row}: {column.replace('_', ' ')} done", file=sys.stderr, flush=True)
 
-        results = evaluate_tasks(kp, finetuned, cfg, kp_label=str(self.checkpoint), progress=progress)
+        results = evaluate_tasks(kp, finetuned, cfg, kp_label=str(self.checkpoint), rows=rows, progress=progress)
         header = {
             "checkpoints": {
                 "kp5": _bundle_info(self.checkpoint, kp),

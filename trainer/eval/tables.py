@@ -125,3 +125,13 @@ TASK_ROWS: tuple[TaskRow, ...] = (
     TaskRow("reach_container", "Obstacle-reach: Container", "reach", "container", 3.04, 95.56),
     TaskRow("writing", "Wrist-writing", "writing", None, 0.00, 97.87),
 )
+
+
+def select_task_rows(keys: tuple[str, ...]) -> tuple[TaskRow, ...]:
+    """Table 2's rows named by key (``reach_open``, ..., ``writing``) or by task (``reach``: its four rows), in the
+    table's order (all for no keys); an unknown name is a ValueError."""
+    known = [r.key for r in TASK_ROWS] + sorted({r.task for r in TASK_ROWS})
+    unknown = [k for k in keys if k not in known]
+    if unknown:
+        raise ValueError(f"unknown task row(s) {', '.join(unknown)}; the rows are {', '.join(known)}")
+    return tuple(r for r in TASK_ROWS if not keys or r.key in keys or r.task in keys)

@@ -156,7 +156,8 @@ def evaluate_tasks(
     rng = np.random.default_rng(cfg.seed)
     batch = max(1, min(cfg.batch_size, cfg.episodes))
     out = []
-    for r, row in enumerate(rows):
+    for i, row in enumerate(rows):
+        r = TASK_ROWS.index(row) if row in TASK_ROWS else i  # a row's episodes do not depend on the rows run with it
         cells: dict[str, TaskCell | None] = {}
         policies = {WITHOUT: (kp_label, kp_bundle), WITH: by_task.get(row.task)}
         for column, entry in policies.items():
