@@ -15,7 +15,7 @@ import dataclasses
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 import torch
 import tyro
@@ -197,6 +197,9 @@ class TrackingArgs(WarmStartArgs):
 class TeacherArgs(TrackingArgs):
     """Stage 1a: train the privileged teacher tracker with PPO."""
 
+    config_stage: ClassVar[str] = "teacher"
+    """The preset schedule this stage reads (``resolve_config``'s ``stage``)."""
+
     out: Path = Path("runs/teacher")
     """Run folder (status.json, checkpoints/, events/, final.pt)."""
     critic_warmup: int | None = None
@@ -224,7 +227,7 @@ class TeacherArgs(TrackingArgs):
         from trainer.runner import run_stage
         from trainer.stage1_teacher import TeacherStage
 
-        cfg, motions, run_dir, dist, device, meta = _setup(self, "teacher")
+        cfg, motions, run_dir, dist, device, meta = _setup(self, self.config_stage)
         lib = MotionLibrary(load_corpus(motions, "train"), device=device)
         meta["num_clips"], meta["frames"] = lib.num_clips, lib.total_frames
         stage = TeacherStage(cfg, lib, self.seed, device, dist, meta, init=self.load_init())
@@ -234,6 +237,9 @@ class TeacherArgs(TrackingArgs):
 @dataclass(frozen=True)
 class DistillArgs(TrackingArgs):
     """Stage 1b: distil the teacher online into the spherical JC encoder-decoder."""
+
+    config_stage: ClassVar[str] = "distill"
+    """The preset schedule this stage reads (``resolve_config``'s ``stage``)."""
 
     out: Path = Path("runs/jc")
     """Run folder (status.json, checkpoints/, events/, final.pt)."""
@@ -246,7 +252,7 @@ class DistillArgs(TrackingArgs):
         from trainer.runner import run_stage
         from trainer.stage1_distill import DistillStage
 
-        cfg, motions, run_dir, dist, device, meta = _setup(self, "distill")
+        cfg, motions, run_dir, dist, device, meta = _setup(self, self.config_stage)
         teacher = load_bundle(self.teacher)
         lib = MotionLibrary(load_corpus(motions, "train"), device=device)
         meta["teacher"] = str(self.teacher)
@@ -257,6 +263,9 @@ class DistillArgs(TrackingArgs):
 @dataclass(frozen=True)
 class Stage2Args(TrackingArgs):
     """Stage 2: distil the KP5 keypoint encoder from the frozen JC encoder (masking curriculum)."""
+
+    config_stage: ClassVar[str] = "stage2"
+    """The preset schedule this stage reads (``resolve_config``'s ``stage``)."""
 
     out: Path = Path("runs/kp5")
     """Run folder (status.json, checkpoints/, events/, final.pt)."""
@@ -269,7 +278,7 @@ class Stage2Args(TrackingArgs):
         from trainer.runner import run_stage
         from trainer.stage2 import KeypointStage
 
-        cfg, motions, run_dir, dist, device, meta = _setup(self, "stage2")
+        cfg, motions, run_dir, dist, device, meta = _setup(self, self.config_stage)
         jc = load_bundle(self.jc)
         lib = MotionLibrary(load_corpus(motions, "train"), device=device)
         meta["jc"] = str(self.jc)
@@ -280,6 +289,9 @@ class Stage2Args(TrackingArgs):
 @dataclass(frozen=True)
 class Stage3Args(WarmStartArgs):
     """Stage 3: residual latent-space PPO for one task on top of the frozen KP5 encoder and decoder."""
+
+    config_stage: ClassVar[str] = "stage3"
+    """The preset schedule this stage reads (``resolve_config``'s ``stage``)."""
 
     task: str = "locomotion"
     """locomotion, writing or reach."""
@@ -300,7 +312,7 @@ class Stage3Args(WarmStartArgs):
         from trainer.runner import run_stage
         from trainer.stage3 import Stage3
 
-        cfg, _, run_dir, dist, device, meta = _setup(self, "stage3")
+        cfg, _, run_dir, dist, device, meta = _setup(self, self.config_stage)
         kp5 = load_bundle(self.kp5)
         meta.update(kp5=str(self.kp5), task=self.task)
         stage = Stage3(cfg, kp5, self.task, self.seed, device, dist, meta, init=self.load_init())

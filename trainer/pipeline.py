@@ -95,8 +95,8 @@ def run_pipeline(args, out: Path) -> int:
     from trainer.cli import resolve_config
 
     commands = selected_stages(pipeline_commands(args, out), args.stages)
-    for name, stage_args in commands:  # every stage's options are checked before the first one trains
-        resolve_config(stage_args, {"teacher": "teacher", "jc": "distill", "kp5": "stage2"}.get(name, "stage3"))
+    for _, stage_args in commands:  # every stage's options are checked before the first one trains
+        resolve_config(stage_args, stage_args.config_stage)
     for name, stage_args in commands:
         run = out / name
         if (run / "final.pt").is_file():
