@@ -126,6 +126,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_lr_schedule": getattr(args, "lr_schedule", None),
         "stage3_critic_lr": getattr(args, "critic_lr", None),
         "stage3_prior_kl": getattr(args, "prior_kl", None),
+        "stage3_poi_precision": getattr(args, "poi_precision", None),
         "teacher_init_critic_warmup": getattr(args, "critic_warmup", None),
         "teacher_residual_l2": getattr(args, "residual_l2", None),
         "teacher_residual_joints": getattr(args, "residual_joints", None),
@@ -140,6 +141,9 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
             joint_selection(overrides["teacher_residual_joints"], F.JOINT_NAMES)
         except ValueError as e:
             raise ValueError(f"--residual-joints: {e}") from None
+    precision = overrides["stage3_poi_precision"]
+    if precision is not None and (precision[0] < 0 or precision[1] <= 0):
+        raise ValueError("--poi-precision needs a weight of at least 0 and a positive sigma")
     if overrides["teacher_residual_steady"] and not overrides["teacher_residual_l2"]:
         raise ValueError("--residual-steady changes --residual-l2, which is not set")
     if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:
@@ -306,6 +310,9 @@ class Stage3Args(WarmStartArgs):
     paper; refused with the adaptive schedule)."""
     prior_kl: float | None = None
     """Weight of KL(policy || the encoder's latent) in the PPO loss (default: the preset's; 0 is off)."""
+    poi_precision: tuple[float, float] | None = None
+    """WEIGHT SIGMA of an extra fine kernel on the visible keypoints' world position error, e.g. 6 0.05
+    (default: the preset's; weight 0 is off, as in the paper)."""
 
     def run(self) -> int:
         from anybody_studio.policy.bundle import load_bundle

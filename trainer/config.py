@@ -209,6 +209,10 @@ class TrainConfig:
     stage3_prior_kl: float = 0.0
     """Stage 3: weight of KL(pi || prior) in the PPO loss, the prior being the encoder's latent (0: off, as in
     the paper)."""
+    stage3_poi_precision: tuple[float, float] = (0.0, 0.05)
+    """Stage 3: (weight, sigma) of an extra fine kernel w * exp(-e^2 / sigma^2) on the visible keypoints' world
+    position error, beside the task's own terms (weight 0: off, as in the paper, whose kernels are 0.3-0.4 m wide
+    and so barely tell 5 cm from 2 cm)."""
     stage3_entropy_coef: float = 0.0
     """Stage 3: entropy bonus."""
     stage3_critic_warmup: int = 100

@@ -65,7 +65,7 @@ class Stage3(Stage):
             self.corrector.proprio_norm.load_state_dict(self.kp_encoder.backbone.proprio_norm.state_dict())
         self.env = KeypointTaskEnv(
             cfg.env, make_task(task), self.decoder, seed=seed + 1000 * dist.rank, device=device,
-            stagger_first_episodes=True,
+            stagger_first_episodes=True, poi_precision=cfg.stage3_poi_precision,
         )  # fmt: skip
         obs = self.env.get_observations()
         self.actor = LatentPolicy(self.kp_encoder, self.corrector)

@@ -96,10 +96,14 @@ class KeypointTaskEnv(VecEnv):
         seed: int = 0,
         device: str = "cpu",
         stagger_first_episodes: bool = False,
+        poi_precision: tuple[float, float] = (0.0, 0.05),
     ):
         """``stagger_first_episodes``: the first episodes time out (bootstrapped) after a random share of the
-        limit, so the envs do not stay in lock-step (for training; evaluation runs every episode in full)."""
-        self.cfg, self.task, self.decoder = cfg, task, decoder
+        limit, so the envs do not stay in lock-step (for training; evaluation runs every episode in full).
+        ``poi_precision``: (weight, sigma) of the extra fine POI kernel ``poi_precise`` (weight 0: none)."""
+        if poi_precision[0] < 0 or poi_precision[1] <= 0:
+            raise ValueError(f"poi_precision needs a weight of at least 0 and a positive sigma, got {poi_precision}")
+        self.cfg, self.task, self.decoder, self.poi_precision = cfg, task, decoder, poi_precision
         self.num_envs = cfg.num_envs
         self.num_actions = decoder.net[0].in_features - L.PROPRIO_DIM
         self.device = torch.device(device)
@@ -170,6 +174,10 @@ class KeypointTaskEnv(VecEnv):
         self.task.advance(self.dt)
         self.episode_length_buf += 1
         terms = self.task.rewards(state)
+        poi_err = self.task.poi_error(state)
+        weight, sigma = self.poi_precision
+        if weight > 0:
+            terms["poi_precise"] = weight * torch.exp(-poi_err.square() / sigma**2)
         costs = penalty_costs(
             self.backend.contact_forces().float(), action, self.last_action, state.joint_pos,
             self.backend.joint_acc().float(), self.backend.joint_torques().float(), self.rewards_cfg.soft_limit_factor,
@@ -189,7 +197,7 @@ class KeypointTaskEnv(VecEnv):
             "time_outs": time_out,
             "log": {f"reward/{k}": v.mean() for k, v in terms.items()},
             "termination": fails,
-            "tracking_error": {"poi_pos": self.task.poi_error(state)},
+            "tracking_error": {"poi_pos": poi_err},
             "episodes": {
                 "return": self.episode_return[done_ids].clone(),
                 "length": (self.episode_length_buf - self._start_offset)[done_ids],
