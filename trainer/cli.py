@@ -21,7 +21,7 @@ import torch
 import tyro
 
 from anybody_studio.robot import facts as F
-from trainer.config import TrainConfig, train_config
+from trainer.config import TrainConfig, check_kernel, train_config
 from trainer.corpus import corpus_info, default_motions, load_corpus
 from trainer.distributed import init_distributed
 from trainer.prior_penalty import joint_selection
@@ -104,9 +104,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, entropy_coef=entropy))
     joint = getattr(args, "joint_pos_reward", None)
     if joint is not None:
-        if joint[0] < 0 or joint[1] <= 0:
-            raise ValueError("--joint-pos-reward needs a weight of at least 0 and a positive sigma")
-        rewards = dataclasses.replace(cfg.env.rewards, joint_pos=tuple(joint))
+        rewards = dataclasses.replace(cfg.env.rewards, joint_pos=check_kernel("--joint-pos-reward", joint))
         cfg = cfg.replace(env=dataclasses.replace(cfg.env, rewards=rewards))
     hold = getattr(args, "hold_fraction", None)
     if hold is not None:
@@ -141,9 +139,8 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
             joint_selection(overrides["teacher_residual_joints"], F.JOINT_NAMES)
         except ValueError as e:
             raise ValueError(f"--residual-joints: {e}") from None
-    precision = overrides["stage3_poi_precision"]
-    if precision is not None and (precision[0] < 0 or precision[1] <= 0):
-        raise ValueError("--poi-precision needs a weight of at least 0 and a positive sigma")
+    if overrides["stage3_poi_precision"] is not None:
+        overrides["stage3_poi_precision"] = check_kernel("--poi-precision", overrides["stage3_poi_precision"])
     if overrides["teacher_residual_steady"] and not overrides["teacher_residual_l2"]:
         raise ValueError("--residual-steady changes --residual-l2, which is not set")
     if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:

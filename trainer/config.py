@@ -6,6 +6,14 @@ import dataclasses
 from dataclasses import dataclass, field
 
 
+def check_kernel(option: str, kernel: tuple[float, float]) -> tuple[float, float]:
+    """A (weight, sigma) tracking kernel ``w * exp(-e^2 / sigma^2)``: the weight at least 0, sigma positive."""
+    weight, sigma = kernel
+    if weight < 0 or sigma <= 0:
+        raise ValueError(f"{option} needs a weight of at least 0 and a positive sigma, got {tuple(kernel)}")
+    return (float(weight), float(sigma))
+
+
 @dataclass(frozen=True)
 class RewardConfig:
     """Teacher reward weights and kernel widths (paper table A.2). Tracking terms are w * exp(-e^2 / sigma^2)."""

@@ -22,7 +22,7 @@ from anybody_studio.policy.obs import KeypointWindow, ObservationBuilder, box_to
 from anybody_studio.policy.rotations import quat_from_axis_angle, quat_to_rot6d, to_anchor_frame
 from anybody_studio.robot import facts as F
 from anybody_studio.sim.state import RobotState
-from trainer.config import EnvConfig, RewardConfig
+from trainer.config import EnvConfig, RewardConfig, check_kernel
 from trainer.domain_rand import DomainRandomizer, make_backend
 from trainer.rewards import penalty_costs
 from trainer.stage3_policy import pack_policy_obs
@@ -101,9 +101,8 @@ class KeypointTaskEnv(VecEnv):
         """``stagger_first_episodes``: the first episodes time out (bootstrapped) after a random share of the
         limit, so the envs do not stay in lock-step (for training; evaluation runs every episode in full).
         ``poi_precision``: (weight, sigma) of the extra fine POI kernel ``poi_precise`` (weight 0: none)."""
-        if poi_precision[0] < 0 or poi_precision[1] <= 0:
-            raise ValueError(f"poi_precision needs a weight of at least 0 and a positive sigma, got {poi_precision}")
-        self.cfg, self.task, self.decoder, self.poi_precision = cfg, task, decoder, poi_precision
+        self.poi_precision = check_kernel("poi_precision", poi_precision)
+        self.cfg, self.task, self.decoder = cfg, task, decoder
         self.num_envs = cfg.num_envs
         self.num_actions = decoder.net[0].in_features - L.PROPRIO_DIM
         self.device = torch.device(device)
