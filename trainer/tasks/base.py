@@ -24,7 +24,7 @@ from anybody_studio.robot import facts as F
 from anybody_studio.sim.state import RobotState
 from trainer.config import EnvConfig, RewardConfig, check_kernel
 from trainer.domain_rand import DomainRandomizer, make_backend
-from trainer.rewards import penalty_costs
+from trainer.rewards import kernel, penalty_costs
 from trainer.stage3_policy import pack_policy_obs
 from trainer.terminations import projected_gravity
 
@@ -176,7 +176,7 @@ class KeypointTaskEnv(VecEnv):
         poi_err = self.task.poi_error(state)
         weight, sigma = self.poi_precision
         if weight > 0:
-            terms["poi_precise"] = weight * torch.exp(-poi_err.square() / sigma**2)
+            terms["poi_precise"] = weight * kernel(poi_err.square(), sigma)
         costs = penalty_costs(
             self.backend.contact_forces().float(), action, self.last_action, state.joint_pos,
             self.backend.joint_acc().float(), self.backend.joint_torques().float(), self.rewards_cfg.soft_limit_factor,
