@@ -125,11 +125,16 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_critic_lr": getattr(args, "critic_lr", None),
         "stage3_prior_kl": getattr(args, "prior_kl", None),
         "stage3_poi_precision": getattr(args, "poi_precision", None),
-        "teacher_init_critic_warmup": getattr(args, "critic_warmup", None),
+        "stage3_end_on_success": getattr(args, "end_on_success", None),
         "teacher_residual_l2": getattr(args, "residual_l2", None),
         "teacher_residual_joints": getattr(args, "residual_joints", None),
         "teacher_residual_steady": getattr(args, "residual_steady", None) or None,
     }
+    warmup = getattr(args, "critic_warmup", None)
+    if warmup is not None:
+        if warmup < 0:
+            raise ValueError("--critic-warmup must be at least 0")
+        overrides["stage3_critic_warmup" if stage == "stage3" else "teacher_init_critic_warmup"] = warmup
     if (overrides["teacher_residual_l2"] or 0.0) < 0:
         raise ValueError("--residual-l2 must be at least 0")
     if overrides["teacher_residual_joints"] is not None:
@@ -310,6 +315,12 @@ class Stage3Args(WarmStartArgs):
     poi_precision: tuple[float, float] | None = None
     """WEIGHT SIGMA of an extra fine kernel on the visible keypoints' world position error, e.g. 6 0.05
     (default: the preset's; weight 0 is off, as in the paper)."""
+    critic_warmup: int | None = None
+    """Iterations with the corrector frozen while the fresh critic learns (default: the preset's, at most half the
+    run)."""
+    end_on_success: bool = True
+    """End an episode at the task's training success (reach: 100 steps within 8 cm, as in the paper); with
+    --no-end-on-success every episode runs to its time limit, as table 2 scores reach."""
 
     def run(self) -> int:
         from anybody_studio.policy.bundle import load_bundle

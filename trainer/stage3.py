@@ -66,6 +66,7 @@ class Stage3(Stage):
         self.env = KeypointTaskEnv(
             cfg.env, make_task(task), self.decoder, seed=seed + 1000 * dist.rank, device=device,
             stagger_first_episodes=True, poi_precision=cfg.stage3_poi_precision,
+            end_on_success=cfg.stage3_end_on_success,
         )  # fmt: skip
         obs = self.env.get_observations()
         self.actor = LatentPolicy(self.kp_encoder, self.corrector)

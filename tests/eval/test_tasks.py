@@ -1,7 +1,6 @@
 """Table 2 harness on the stage-3 task envs with tiny untrained bundles."""
 
 import json
-import math
 
 import pytest
 
@@ -27,7 +26,7 @@ def stage3_bundles(tmp_path_factory):
     return {t: save_bundle(_residual(t), d / f"{t}.pt") for t in ("reach", "writing", "locomotion")}
 
 
-def test_a_reach_row_pins_its_scene_family_and_runs_to_the_time_limit():
+def test_a_reach_row_pins_its_scene_family():
     decoder = make_untrained_bundle("tiny", "kp5").build("decoder")
     for row in (r for r in TASK_ROWS if r.task == "reach"):
         env = KeypointTaskEnv(task_env_config(3, num_threads=1), make_task("reach"), decoder, seed=0)
@@ -36,7 +35,6 @@ def test_a_reach_row_pins_its_scene_family_and_runs_to_the_time_limit():
             env.restart()
             assert env.task.families == (row.family,) and (env.task.family == 0).all()
             assert (env.task.valid.sum(-1) == BOXES_PER_FAMILY[row.family]).all(), row.family
-            assert env.task.success_steps == math.inf
         finally:
             env.close()
 
@@ -116,3 +114,17 @@ def test_tasks_rows_option_writes_only_those_rows_and_refuses_bad_names(
     assert "unknown task row(s) typing" in capsys.readouterr().err
     assert main([*base, "--rows", "writing", "--stage3", str(stage3_bundles["reach"])]) == 2
     assert "run no row of the task of" in capsys.readouterr().err
+
+
+def test_reach_is_scored_at_the_time_limit_even_when_the_training_success_is_met(monkeypatch):
+    from trainer.eval.tasks import run_task_batch
+    from trainer.tasks.reach import ReachTask
+
+    # a training success met on the first step, in 10-tick episodes
+    monkeypatch.setattr(ReachTask, "success_radius", 100.0)
+    monkeypatch.setattr(ReachTask, "success_steps", 1)
+    monkeypatch.setattr(ReachTask, "episode_length_s", 0.2)
+    kp = make_untrained_bundle("tiny", "kp5", seed=3)
+    row = next(r for r in TASK_ROWS if r.key == "reach_open")
+    episodes = run_task_batch(kp, row, 2, 0, TaskEvalConfig(episodes=2, num_threads=1))
+    assert [(e.ticks, e.terminated) for e in episodes] == [(10, False), (10, False)]

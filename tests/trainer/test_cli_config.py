@@ -40,6 +40,10 @@ def test_command_line_switches_reach_the_config():
     explicit = resolve_config(Stage3Args(preset="cpu", lr_schedule="adaptive", critic_lr=1e-3), "stage3")
     assert explicit.stage3_critic_lr == 1e-3  # kept, so that Stage3 refuses it with a clear error
     assert resolve_config(TeacherArgs(critic_warmup=80), "teacher").teacher_init_critic_warmup == 80
+    s3 = resolve_config(Stage3Args(preset="cpu", critic_warmup=60), "stage3")
+    assert (s3.stage3_critic_warmup, s3.teacher_init_critic_warmup) == (60, 20)  # the corrector's, not the teacher's
+    with pytest.raises(ValueError, match="critic-warmup"):
+        resolve_config(Stage3Args(critic_warmup=-1), "stage3")
     assert resolve_config(TeacherArgs(joint_pos_reward=(1.0, 0.3)), "teacher").env.rewards.joint_pos == (1.0, 0.3)
     assert resolve_config(TeacherArgs(preset="paper", joint_pos_reward=(10, 1)), "teacher").env.rewards.joint_pos == (
         10,

@@ -8,14 +8,13 @@ with a stage-3 corrector (the mean of the stage-3 Gaussian; the deployed
 :class:`~anybody_studio.policy.deployed.KeypointPolicy`). Success per episode:
 :mod:`trainer.eval.task_metrics`.
 
-Evaluation overrides of the tasks: reach episodes run to their time limit (the training success that ends an
-episode once the wrist has been within 8 cm for 100 steps is switched off, so "at the end of the episode"
-means the time limit) and a row restricts the scene family.
+Evaluation overrides of the tasks: every episode runs to its time limit (the env's ``end_on_success=False``:
+the reach training success that ends an episode once the wrist has been within 8 cm for 100 steps is off, so
+"at the end of the episode" means the time limit) and a row restricts the scene family.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -50,12 +49,11 @@ def task_env_config(num_envs: int, num_threads: int = 0) -> EnvConfig:
 
 
 def configure_for_eval(task, row: TaskRow) -> None:
-    """Pin a task to a table row: the reach scene family, and reach episodes that run to their time limit."""
+    """Pin a task to a table row: the reach scene family."""
     if row.task == "reach":
         if row.family not in task.families:
             raise ValueError(f"reach task has no scene family {row.family!r} (it has {', '.join(task.families)})")
         task.families = (row.family,)
-        task.success_steps = math.inf
 
 
 def run_task_batch(policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: TaskEvalConfig) -> list[TaskEpisode]:
@@ -64,9 +62,9 @@ def run_task_batch(policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: 
     from trainer.tasks.base import KeypointTaskEnv
 
     net = KeypointPolicy.from_bundle(policy, cfg.device)
-    env = KeypointTaskEnv(
-        task_env_config(num_envs, cfg.num_threads), make_task(row.task), net.decoder, seed, cfg.device
-    )
+    env_cfg = task_env_config(num_envs, cfg.num_threads)
+    # every episode runs to its time limit: table 2 scores the reach at the end
+    env = KeypointTaskEnv(env_cfg, make_task(row.task), net.decoder, seed, cfg.device, end_on_success=False)
     try:
         configure_for_eval(env.task, row)
         obs = env.restart()
