@@ -319,8 +319,8 @@ class Stage3Args(WarmStartArgs):
     """Iterations with the corrector frozen while the fresh critic learns (default: the preset's, at most half the
     run)."""
     end_on_success: bool = True
-    """End an episode at the task's training success (reach: 100 steps within 8 cm, as in the paper); with
-    --no-end-on-success every episode runs to its time limit, as table 2 scores reach."""
+    """End a reach episode at the training success (100 steps within 8 cm, as in the paper); with
+    --no-end-on-success it runs to its time limit, as table 2 scores it (writing always ends with its word)."""
 
     def run(self) -> int:
         from anybody_studio.policy.bundle import load_bundle

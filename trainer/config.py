@@ -222,8 +222,8 @@ class TrainConfig:
     position error, beside the task's own terms (weight 0: off, as in the paper, whose kernels are 0.3-0.4 m wide
     and so barely tell 5 cm from 2 cm)."""
     stage3_end_on_success: bool = True
-    """Stage 3: end an episode at the task's training success (reach: 100 steps within 8 cm, as in the paper);
-    False runs every episode to its time limit, as table 2 scores reach (the hold to the end, 2 cm)."""
+    """Stage 3: end a reach episode at the training success (100 steps within 8 cm, as in the paper); False runs
+    it to its time limit, as table 2 scores it (the hold at the end, 2 cm). Writing always ends with its word."""
     stage3_entropy_coef: float = 0.0
     """Stage 3: entropy bonus."""
     stage3_critic_warmup: int = 100

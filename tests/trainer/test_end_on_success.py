@@ -1,21 +1,20 @@
 """Stage 3's ``--no-end-on-success``: reach episodes run to their time limit, as table 2 scores them."""
 
+import pytest
 import torch
 
 from anybody_studio.policy.bundle import make_untrained_bundle
 from trainer.cli import Stage3Args, resolve_config
 from trainer.config import train_config
-from trainer.tasks import make_task
-from trainer.tasks.base import KeypointTaskEnv
+from trainer.distributed import DistInfo
+from trainer.stage3 import Stage3
+from trainer.tasks.reach import ReachTask
 
 
-def _reach_env_succeeding_at_once(end_on_success: bool):
-    """A reach env whose training success is met on every step (any wrist is within 100 m for 1 step)."""
-    decoder = make_untrained_bundle("tiny", "kp5", seed=1).build("decoder")
-    env = KeypointTaskEnv(train_config("tiny").env, make_task("reach"), decoder, seed=0,
-                          end_on_success=end_on_success)  # fmt: skip
-    env.task.success_radius, env.task.success_steps = 100.0, 1
-    return env
+def _stage_env(task: str, end_on_success: bool):
+    kp5 = make_untrained_bundle("tiny", "kp5", seed=1)
+    cfg = train_config("tiny").replace(stage3_end_on_success=end_on_success)
+    return Stage3(cfg, kp5, task, 0, "cpu", DistInfo(), {}).env
 
 
 def _first_step(env):
@@ -23,19 +22,26 @@ def _first_step(env):
     return done.bool(), extras
 
 
-def test_by_default_a_success_ends_the_episode_bootstrapped():
-    env = _reach_env_succeeding_at_once(True)
+@pytest.mark.parametrize("end_on_success", [True, False])
+def test_a_reach_success_ends_the_episode_only_when_asked(end_on_success):
+    env = _stage_env("reach", end_on_success)
+    env.task.success_radius = 100.0  # every wrist is within it
+    env.task.close_steps[:] = ReachTask.success_steps - 1  # and has been for all but one of the paper's steps
+    env.episode_length_buf[:] = 0
     done, extras = _first_step(env)
-    assert done.all() and extras["time_outs"].bool().all()  # bootstrapped like a time-out, not a failure
-    assert (env.episode_length_buf == 0).all()  # the envs restarted
+    if end_on_success:  # as the paper trains: ends, bootstrapped like a time-out
+        assert done.all() and extras["time_outs"].bool().all()
+    else:  # runs on to its time limit
+        assert not done.any() and (env.episode_length_buf == 1).all()
     env.close()
 
 
-def test_without_end_on_success_the_episode_goes_on():
-    env = _reach_env_succeeding_at_once(False)
-    done, _ = _first_step(env)
-    assert not done.any()
-    assert (env.episode_length_buf == 1).all()
+def test_a_word_still_ends_when_it_is_written():
+    env = _stage_env("writing", False)
+    env.episode_length_buf[:] = 0
+    env.task.t[:] = env.task.duration  # the word is done
+    done, extras = _first_step(env)
+    assert done.all() and extras["time_outs"].bool().all()
     env.close()
 
 

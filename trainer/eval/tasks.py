@@ -8,9 +8,10 @@ with a stage-3 corrector (the mean of the stage-3 Gaussian; the deployed
 :class:`~anybody_studio.policy.deployed.KeypointPolicy`). Success per episode:
 :mod:`trainer.eval.task_metrics`.
 
-Evaluation overrides of the tasks: every episode runs to its time limit (the env's ``end_on_success=False``:
-the reach training success that ends an episode once the wrist has been within 8 cm for 100 steps is off, so
-"at the end of the episode" means the time limit) and a row restricts the scene family.
+Evaluation overrides of the tasks: reach episodes run to their time limit (``Task.run_to_time_limit``: the
+training success that ends an episode once the wrist has been within 8 cm for 100 steps is off, so "at the end
+of the episode" means the time limit; a writing episode still ends with its word) and a row restricts the scene
+family.
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ def task_env_config(num_envs: int, num_threads: int = 0) -> EnvConfig:
 
 
 def configure_for_eval(task, row: TaskRow) -> None:
-    """Pin a task to a table row: the reach scene family."""
+    """Pin a task to a table row: reach episodes that run to their time limit, in the row's scene family."""
+    task.run_to_time_limit()
     if row.task == "reach":
         if row.family not in task.families:
             raise ValueError(f"reach task has no scene family {row.family!r} (it has {', '.join(task.families)})")
@@ -62,9 +64,9 @@ def run_task_batch(policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: 
     from trainer.tasks.base import KeypointTaskEnv
 
     net = KeypointPolicy.from_bundle(policy, cfg.device)
-    env_cfg = task_env_config(num_envs, cfg.num_threads)
-    # every episode runs to its time limit: table 2 scores the reach at the end
-    env = KeypointTaskEnv(env_cfg, make_task(row.task), net.decoder, seed, cfg.device, end_on_success=False)
+    env = KeypointTaskEnv(
+        task_env_config(num_envs, cfg.num_threads), make_task(row.task), net.decoder, seed, cfg.device
+    )
     try:
         configure_for_eval(env.task, row)
         obs = env.restart()

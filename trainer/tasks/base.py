@@ -70,6 +70,11 @@ class Task(abc.ABC):
         """Episodes that ended in success this tick (bootstrapped like time-outs)."""
         return torch.zeros(self.n, dtype=torch.bool, device=self.device)
 
+    def run_to_time_limit(self) -> None:
+        """Turn off an early training success, so that episodes run to their time limit, where table 2 scores
+        them (reach). A task whose episode ends at its own completion (writing: the word is done) keeps it."""
+        return None
+
     def boxes(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
         """Obstacle boxes (centres (N,5,3) world, half-extents (N,5,3), valid (N,5)) or None."""
         return None
@@ -97,15 +102,11 @@ class KeypointTaskEnv(VecEnv):
         device: str = "cpu",
         stagger_first_episodes: bool = False,
         poi_precision: tuple[float, float] = (0.0, 0.05),
-        end_on_success: bool = True,
     ):
         """``stagger_first_episodes``: the first episodes time out (bootstrapped) after a random share of the
         limit, so the envs do not stay in lock-step (for training; evaluation runs every episode in full).
-        ``poi_precision``: (weight, sigma) of the extra fine POI kernel ``poi_precise`` (weight 0: none).
-        ``end_on_success``: end an episode at the task's training success (as the paper trains); False runs every
-        episode to its time limit, as table 2 scores reach."""
+        ``poi_precision``: (weight, sigma) of the extra fine POI kernel ``poi_precise`` (weight 0: none)."""
         self.poi_precision = check_kernel("poi_precision", poi_precision)
-        self.end_on_success = end_on_success
         self.cfg, self.task, self.decoder = cfg, task, decoder
         self.num_envs = cfg.num_envs
         self.num_actions = decoder.net[0].in_features - L.PROPRIO_DIM
@@ -192,8 +193,6 @@ class KeypointTaskEnv(VecEnv):
         fails = {"fall": self._fallen(state), **self.task.terminations(state)}
         terminated = torch.stack(list(fails.values())).any(0)
         success = self.task.successes(state) & ~terminated
-        if not self.end_on_success:
-            success = torch.zeros_like(success)
         time_out = ((self.episode_length_buf >= self.max_episode_length) | success) & ~terminated
         done = terminated | time_out
         self.episode_return += reward

@@ -8,6 +8,8 @@ within 8 cm of the target for 100 consecutive steps (the episode then ends, boot
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from anybody_studio.robot import facts as F
@@ -125,6 +127,9 @@ class ReachTask(Task):
             "poi_pos_coarse": 4.0 * torch.exp(-err_sq / 0.8**2),
             "keepout": -10.0 * self.keepout_depth(state),
         }
+
+    def run_to_time_limit(self) -> None:
+        self.success_steps = math.inf
 
     def successes(self, state: RobotState):
         return self.close_steps >= self.success_steps
