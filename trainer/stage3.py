@@ -63,11 +63,11 @@ class Stage3(Stage):
             load_modules(init, {"corrector": self.corrector})
         with torch.no_grad():  # the corrector reads proprio with the encoder's frozen statistics
             self.corrector.proprio_norm.load_state_dict(self.kp_encoder.backbone.proprio_norm.state_dict())
-        task_env = make_task(task)
+        task_spec = make_task(task)
         if not cfg.stage3_end_on_success:
-            task_env.run_to_time_limit()
+            task_spec.run_to_time_limit()
         self.env = KeypointTaskEnv(
-            cfg.env, task_env, self.decoder, seed=seed + 1000 * dist.rank, device=device,
+            cfg.env, task_spec, self.decoder, seed=seed + 1000 * dist.rank, device=device,
             stagger_first_episodes=True, poi_precision=cfg.stage3_poi_precision,
         )  # fmt: skip
         obs = self.env.get_observations()

@@ -3,7 +3,8 @@
 Scene families: ``open`` (no boxes), ``barrier`` (a wall to reach over), ``low-clearance`` (a shelf to reach
 under), ``container`` (the target inside an open-top box). Rewards: fine and coarse POI position kernels and
 a keep-out penalty on the penetration depth of the arm's points into the boxes. Training success: the wrist
-within 8 cm of the target for 100 consecutive steps (the episode then ends, bootstrapped).
+within 8 cm of the target for 100 consecutive steps (the episode then ends, bootstrapped), unless
+``run_to_time_limit`` turned it off (table 2's evaluation; ``anybody-train stage3 --no-end-on-success``).
 """
 
 from __future__ import annotations
