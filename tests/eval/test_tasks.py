@@ -130,22 +130,19 @@ def test_reach_is_scored_at_the_time_limit_even_when_the_training_success_is_met
     assert [(e.ticks, e.terminated) for e in episodes] == [(10, False), (10, False)]
 
 
-def test_a_writing_episode_still_ends_with_its_word():
+def test_a_writing_episode_still_ends_with_its_word(monkeypatch):
     from trainer.eval.tasks import run_task_batch
     from trainer.tasks.writing import WritingTask
 
-    kp = make_untrained_bundle("tiny", "kp5", seed=3)
-    row = next(r for r in TASK_ROWS if r.task == "writing")
     original = WritingTask.reset
 
     def short_words(self, ids, state):  # every word is done after 0.2 s, long before the 14 s limit
         original(self, ids, state)
         self.duration[ids] = 0.19
 
-    WritingTask.reset = short_words
-    try:
-        episodes = run_task_batch(kp, row, 2, 0, TaskEvalConfig(episodes=2, num_threads=1))
-    finally:
-        WritingTask.reset = original
+    monkeypatch.setattr(WritingTask, "reset", short_words)
+    kp = make_untrained_bundle("tiny", "kp5", seed=3)
+    row = next(r for r in TASK_ROWS if r.task == "writing")
+    episodes = run_task_batch(kp, row, 2, 0, TaskEvalConfig(episodes=2, num_threads=1))
     assert [e.ticks for e in episodes if not e.terminated] == [10] * sum(not e.terminated for e in episodes)
     assert not all(e.terminated for e in episodes)
