@@ -126,6 +126,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_prior_kl": getattr(args, "prior_kl", None),
         "stage3_poi_precision": getattr(args, "poi_precision", None),
         "stage3_end_on_success": getattr(args, "end_on_success", None),
+        "stage3_lr_ramp": getattr(args, "lr_ramp", None),
         "teacher_residual_l2": getattr(args, "residual_l2", None),
         "teacher_residual_joints": getattr(args, "residual_joints", None),
         "teacher_residual_steady": getattr(args, "residual_steady", None) or None,
@@ -135,6 +136,8 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         if warmup < 0:
             raise ValueError("--critic-warmup must be at least 0")
         overrides["stage3_critic_warmup" if stage == "stage3" else "teacher_init_critic_warmup"] = warmup
+    if (overrides["stage3_lr_ramp"] or 0) < 0:
+        raise ValueError("--lr-ramp must be at least 0")
     if (overrides["teacher_residual_l2"] or 0.0) < 0:
         raise ValueError("--residual-l2 must be at least 0")
     if overrides["teacher_residual_joints"] is not None:
@@ -318,6 +321,9 @@ class Stage3Args(WarmStartArgs):
     critic_warmup: int | None = None
     """Iterations with the corrector frozen while the fresh critic learns (default: the preset's, at most half the
     run)."""
+    lr_ramp: int | None = None
+    """Iterations after the critic warm-up over which the corrector's learning rate rises linearly to its full
+    value (default: the preset's; 0 is off, as in the paper). For warm starts, whose Adam state is fresh."""
     end_on_success: bool = True
     """End a reach episode at the training success (100 steps within 8 cm, as in the paper); with
     --no-end-on-success it runs to its time limit, as table 2 scores it (writing always ends with its word)."""

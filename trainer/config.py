@@ -228,6 +228,10 @@ class TrainConfig:
     """Stage 3: entropy bonus."""
     stage3_critic_warmup: int = 100
     """Stage 3: iterations with the actor frozen while the critic warms up."""
+    stage3_lr_ramp: int = 0
+    """Stage 3: iterations after the critic warm-up over which the corrector's learning rate rises linearly to
+    stage3_lr (0: off, as in the paper). A warm-started corrector meets a fresh Adam state, whose first steps are
+    full-size; the ramp lets its moments settle first. Without a value net rate of its own the critic ramps too."""
     teacher_init_critic_warmup: int = 20
     """Stage 1a with --init: iterations with the warm-started actor frozen while the fresh critic learns."""
     teacher_residual_l2: float = 0.0

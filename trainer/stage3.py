@@ -101,8 +101,11 @@ class Stage3(Stage):
 
     def iterate(self) -> dict[str, float]:
         warmup = self.iteration < self.cfg.stage3_critic_warmup
+        since_warmup, ramp = self.iteration - self.cfg.stage3_critic_warmup, self.cfg.stage3_lr_ramp
         self.corrector.requires_grad_(not warmup)
-        self.alg.schedule = "fixed" if warmup else self.cfg.stage3_lr_schedule
+        self.alg.schedule = "fixed" if warmup or 0 <= since_warmup < ramp else self.cfg.stage3_lr_schedule
+        if 0 <= since_warmup <= ramp and ramp > 0:  # the ramp's last step hands the full rate to the schedule
+            self._set_actor_lr(self.cfg.stage3_lr * min(1.0, (since_warmup + 1) / ramp))
         self.alg.train_mode()
         t0 = time.time()
         successes = []
@@ -124,11 +127,22 @@ class Stage3(Stage):
             out["success"] = float(done.mean())
         out.update({f"loss/{k}": float(v) for k, v in rename_pull_loss(self.alg, losses).items()})
         out.update(
-            {"perf/collect_s": t1 - t0, "perf/update_s": time.time() - t1, "policy/lr": float(self.alg.learning_rate)}
+            {
+                "perf/collect_s": t1 - t0,
+                "perf/update_s": time.time() - t1,
+                "policy/lr": float(self.alg.optimizer.param_groups[0]["lr"]),
+            }
         )
         out["policy/latent_std"] = float(self.actor.output_std.detach().mean())
         out["stage3/critic_warmup"] = float(warmup)
         return out
+
+    def _set_actor_lr(self, lr: float) -> None:
+        """The corrector's rate: the first parameter group (its own beside ``stage3_critic_lr``'s, else the one
+        group of both nets, whose rate the adaptive rule starts from)."""
+        self.alg.optimizer.param_groups[0]["lr"] = lr
+        if len(self.alg.optimizer.param_groups) == 1:
+            self.alg.learning_rate = lr
 
     def _bundle(self, extra_state: dict) -> Bundle:
         return Bundle.from_modules(
