@@ -127,6 +127,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_poi_precision": getattr(args, "poi_precision", None),
         "stage3_end_on_success": getattr(args, "end_on_success", None),
         "stage3_lr_ramp": getattr(args, "lr_ramp", None),
+        "stage3_moment_warmup": getattr(args, "moment_warmup", None),
         "teacher_residual_l2": getattr(args, "residual_l2", None),
         "teacher_residual_joints": getattr(args, "residual_joints", None),
         "teacher_residual_steady": getattr(args, "residual_steady", None) or None,
@@ -138,6 +139,8 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         overrides["stage3_critic_warmup" if stage == "stage3" else "teacher_init_critic_warmup"] = warmup
     if (overrides["stage3_lr_ramp"] or 0) < 0:
         raise ValueError("--lr-ramp must be at least 0")
+    if (overrides["stage3_moment_warmup"] or 0) < 0:
+        raise ValueError("--moment-warmup must be at least 0")
     if (overrides["teacher_residual_l2"] or 0.0) < 0:
         raise ValueError("--residual-l2 must be at least 0")
     if overrides["teacher_residual_joints"] is not None:
@@ -324,6 +327,9 @@ class Stage3Args(WarmStartArgs):
     lr_ramp: int | None = None
     """Iterations after the critic warm-up over which the corrector's learning rate rises linearly to its full
     value (default: the preset's; 0 is off, as in the paper). For warm starts, whose Adam state is fresh."""
+    moment_warmup: int | None = None
+    """The last iterations of the critic warm-up in which the corrector's gradients fill its Adam moments at rate
+    0 (default: the preset's; 0 is off, as in the paper). Needs a value-net rate of its own (--critic-lr)."""
     end_on_success: bool = True
     """End a reach episode at the training success (100 steps within 8 cm, as in the paper); with
     --no-end-on-success it runs to its time limit, as table 2 scores it (writing always ends with its word)."""

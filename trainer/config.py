@@ -232,6 +232,10 @@ class TrainConfig:
     """Stage 3: iterations after the critic warm-up over which the corrector's learning rate rises linearly to
     stage3_lr (0: off, as in the paper). A warm-started corrector meets a fresh Adam state, whose first steps are
     full-size; the ramp lets its moments settle first. Without a value net rate of its own the critic ramps too."""
+    stage3_moment_warmup: int = 0
+    """Stage 3: the last iterations of the critic warm-up in which the corrector's gradients fill its Adam moments
+    while its rate is held at 0, so a warm start's first real steps meet settled moments (0: off, as in the paper;
+    needs stage3_critic_lr, whose parameter group of its own lets the critic keep learning meanwhile)."""
     teacher_init_critic_warmup: int = 20
     """Stage 1a with --init: iterations with the warm-started actor frozen while the fresh critic learns."""
     teacher_residual_l2: float = 0.0

@@ -49,6 +49,9 @@ class Stage3(Stage):
         if cfg.stage3_critic_lr is not None and cfg.stage3_lr_schedule != "fixed":
             raise ValueError("a value-net lr of its own (stage3_critic_lr) needs the fixed lr schedule: the adaptive "
                              "rule sets every parameter group to one rate")  # fmt: skip
+        if cfg.stage3_moment_warmup and cfg.stage3_critic_lr is None:
+            raise ValueError("the moment warm-up (stage3_moment_warmup) holds the corrector's rate at 0 while the "
+                             "critic learns: it needs a value-net lr of its own (stage3_critic_lr)")  # fmt: skip
         if kp5.stage != "kp5":
             raise ValueError(f"stage3 needs a stage-2 KP5 bundle, got stage {kp5.stage!r}")
         torch.manual_seed(seed + dist.rank)
@@ -100,12 +103,17 @@ class Stage3(Stage):
         self.iteration = 0
 
     def iterate(self) -> dict[str, float]:
-        warmup = self.iteration < self.cfg.stage3_critic_warmup
-        since_warmup, ramp = self.iteration - self.cfg.stage3_critic_warmup, self.cfg.stage3_lr_ramp
-        self.corrector.requires_grad_(not warmup)
-        self.alg.schedule = "fixed" if warmup or 0 <= since_warmup < ramp else self.cfg.stage3_lr_schedule
-        if 0 <= since_warmup <= ramp and ramp > 0:  # the ramp's last step hands the full rate to the schedule
-            self._set_actor_lr(self.cfg.stage3_lr * min(1.0, (since_warmup + 1) / ramp))
+        cfg = self.cfg
+        warmup = self.iteration < cfg.stage3_critic_warmup
+        since_warmup, ramp = self.iteration - cfg.stage3_critic_warmup, cfg.stage3_lr_ramp
+        moments = warmup and -since_warmup <= cfg.stage3_moment_warmup  # gradients reach Adam, not the weights
+        self.corrector.requires_grad_(not warmup or moments)
+        self.alg.schedule = "fixed" if warmup or 0 <= since_warmup < ramp else cfg.stage3_lr_schedule
+        if moments:
+            self.alg.optimizer.param_groups[0]["lr"] = 0.0
+        elif 0 <= since_warmup <= ramp and (ramp > 0 or cfg.stage3_moment_warmup):
+            # the ramp's last step (or, without one, the first after the moment warm-up) hands the full rate on
+            self._set_actor_lr(cfg.stage3_lr * (min(1.0, (since_warmup + 1) / ramp) if ramp else 1.0))
         self.alg.train_mode()
         t0 = time.time()
         successes = []
@@ -135,6 +143,7 @@ class Stage3(Stage):
         )
         out["policy/latent_std"] = float(self.actor.output_std.detach().mean())
         out["stage3/critic_warmup"] = float(warmup)
+        out["stage3/moment_warmup"] = float(moments)
         return out
 
     def _set_actor_lr(self, lr: float) -> None:
