@@ -63,13 +63,13 @@ def test_the_moment_warm_up_fills_adam_without_moving_the_corrector():
     assert first["stage3/moment_warmup"] == 0.0 and not any(state)  # frozen: no gradient reached Adam
     rates = [stage.iterate()["policy/lr"] for _ in range(2)]
     weights, state = _corrector_state(stage)
-    assert rates == [0.0, 0.0] and all(torch.equal(a, b) for a, b in zip(start, weights))
+    assert rates == [0.0, 0.0] and all(torch.equal(a, b) for a, b in zip(start, weights, strict=True))
     assert int(state[0]["step"]) == 2 * stage.cfg.ppo.num_learning_epochs * stage.cfg.ppo.num_mini_batches
     assert any(float(s["exp_avg_sq"].abs().sum()) > 0 for s in state)
     assert stage.alg.optimizer.param_groups[1]["lr"] == 2e-3  # the critic learned at its own rate throughout
     trained = stage.iterate()
     assert trained["stage3/moment_warmup"] == 0.0 and trained["policy/lr"] == pytest.approx(1e-3)
-    assert not all(torch.equal(a, b) for a, b in zip(start, _corrector_state(stage)[0]))
+    assert not all(torch.equal(a, b) for a, b in zip(start, _corrector_state(stage)[0], strict=True))
     stage.close()
 
 
