@@ -113,7 +113,7 @@ class Stage3(Stage):
             self.alg.optimizer.param_groups[0]["lr"] = 0.0
         elif 0 <= since_warmup <= ramp and (ramp > 0 or cfg.stage3_moment_warmup):
             # the ramp's last step (or, without one, the first after the moment warm-up) hands the full rate on
-            self._set_actor_lr(cfg.stage3_lr * (min(1.0, (since_warmup + 1) / ramp) if ramp else 1.0))
+            self._set_actor_lr(cfg.stage3_lr * min(1.0, (since_warmup + 1) / max(ramp, 1)))
         self.alg.train_mode()
         t0 = time.time()
         successes = []

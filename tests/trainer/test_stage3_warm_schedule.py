@@ -59,7 +59,7 @@ def test_the_moment_warm_up_fills_adam_without_moving_the_corrector():
     stage = _stage(stage3_critic_warmup=3, stage3_moment_warmup=2, stage3_lr_schedule="fixed", stage3_critic_lr=2e-3)
     start, _ = _corrector_state(stage)
     first = stage.iterate()
-    weights, state = _corrector_state(stage)
+    _, state = _corrector_state(stage)
     assert first["stage3/moment_warmup"] == 0.0 and not any(state)  # frozen: no gradient reached Adam
     rates = [stage.iterate()["policy/lr"] for _ in range(2)]
     weights, state = _corrector_state(stage)
