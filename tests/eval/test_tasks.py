@@ -7,7 +7,17 @@ import pytest
 from anybody_studio.policy.bundle import make_untrained_bundle, save_bundle
 from trainer.eval.cli import main
 from trainer.eval.tables import TASK_ROWS, select_task_rows
-from trainer.eval.tasks import TaskEvalConfig, configure_for_eval, evaluate_tasks, task_env_config
+from trainer.eval.task_metrics import TaskEpisode
+from trainer.eval.task_report import tasks_markdown
+from trainer.eval.tasks import (
+    TaskCell,
+    TaskEvalConfig,
+    TaskResults,
+    TaskRowResult,
+    configure_for_eval,
+    evaluate_tasks,
+    task_env_config,
+)
 from trainer.tasks import make_task
 from trainer.tasks.base import KeypointTaskEnv
 
@@ -114,6 +124,54 @@ def test_tasks_rows_option_writes_only_those_rows_and_refuses_bad_names(
     assert "unknown task row(s) typing" in capsys.readouterr().err
     assert main([*base, "--rows", "writing", "--stage3", str(stage3_bundles["reach"])]) == 2
     assert "run no row of the task of" in capsys.readouterr().err
+
+
+def test_no_baseline_runs_only_the_stage3_bundles_and_needs_one(tiny_kp5_bundle, stage3_bundles, tmp_path, capsys):
+    out = tmp_path / "nb"
+    base = ["tasks", "--checkpoint", str(tiny_kp5_bundle), "--out", str(out), "--episodes", "3", "--num-threads", "1",
+            "--bootstrap", "20", "--rows", "reach_open", "--no-baseline"]  # fmt: skip
+    assert main([*base, "--stage3", str(stage3_bundles["reach"])]) == 0
+    row = json.loads((out / "tasks.json").read_text())["rows"][0]
+    assert row["ours"]["without_rl"] is None and row["ours"]["with_rl"]["episodes"] == 3
+    for e in row["ours"]["with_rl"]["per_episode"]:
+        assert len(e["target_m"]) == 3 and 0.7 <= e["target_m"][2] <= 1.25
+    md = (out / "tasks.md").read_text()
+    assert "not run (--no-baseline)" in md and "w/o RL column is not run" in md
+    by_height = md.split("## Reach by target height")[1].split("## Plots")[0]
+    counts = [line.split("|")[3] for line in by_height.splitlines() if "| with rl |" in line]
+    assert sum(map(int, counts)) == 3 and "without rl" not in md
+    assert main(base) == 2
+    assert "nothing to run" in capsys.readouterr().err
+
+
+def test_reach_episodes_carry_their_targets_and_writing_episodes_none():
+    kp = make_untrained_bundle("tiny", "kp5", seed=3)
+    cfg = TaskEvalConfig(episodes=4, seed=2, num_threads=1, bootstrap=20)
+    reach, writing = evaluate_tasks(kp, [], cfg, rows=select_task_rows(("reach_barrier", "writing"))).rows
+    heights = [e.target_m[2] for e in reach.cells["without_rl"].episodes]
+    assert len(set(heights)) == 4 and all(0.7 <= h <= 1.25 for h in heights)
+    assert all(e.target_m is None for e in writing.cells["without_rl"].episodes)
+
+
+def _reach_episode(height: float, success: bool, final_err_cm: float) -> TaskEpisode:
+    return TaskEpisode(success, 400, final_err_cm, final_err_cm, final_err_cm, False, target_m=(0.3, -0.2, height))
+
+
+def test_the_report_splits_reach_episodes_by_target_height():
+    eps = [_reach_episode(0.75, False, 9.0), _reach_episode(0.8, True, 1.0), _reach_episode(0.8, False, 7.0),
+           _reach_episode(0.95, True, 1.5), _reach_episode(1.2, False, 3.0)]  # fmt: skip
+    rows = [r for r in TASK_ROWS if r.task == "reach"][:2]
+    cells = [TaskCell("b", eps[:3], 33.3, (0.0, 100.0), 5.7), TaskCell("b", eps[3:], 50.0, (0.0, 100.0), 2.2)]
+    res = TaskResults(
+        [TaskRowResult(row, {"without_rl": c, "with_rl": None}) for row, c in zip(rows, cells, strict=True)], 1.0
+    )
+    header = {"checkpoints": {"kp5": {"path": "kp5.pt", "iteration": 1}, "stage3": []},
+              "config": {"episodes": 3, "seed": 0, "ci_level": 0.95, "baseline": True}}  # fmt: skip
+    md = tasks_markdown(res, header, [])
+    assert "| ..-0.85 | without rl | 3 | 33.3 | 7.00 |" in md
+    assert "| 0.85-1.05 | without rl | 1 | 100.0 | 1.50 |" in md
+    assert "| 1.05-.. | without rl | 1 | 0.0 | 3.00 |" in md
+    assert "| with rl |" not in md
 
 
 def test_reach_is_scored_at_the_time_limit_even_when_the_training_success_is_met(monkeypatch):

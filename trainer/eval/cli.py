@@ -193,6 +193,9 @@ class TasksArgs:
     """Stage-3 (residual) bundles; each is evaluated on its own task (the bundle's ``task``)."""
     episodes: int = 200
     """Episodes per table row and policy."""
+    baseline: bool = True
+    """Run the stage-2 controller alone too (the "w/o RL" column); --no-baseline runs only the stage-3 bundles,
+    in half the time, e.g. to compare checkpoints."""
     rows: tuple[str, ...] = ()
     """Run only these rows: reach_open, reach_barrier, reach_low_clearance, reach_container, writing, or a task
     (reach, writing) for all of its rows (default: every row). A row plays the same episodes as in the full table."""
@@ -228,7 +231,11 @@ class TasksArgs:
         unused = [str(p) for p, b in finetuned if self.rows and b.task not in {r.task for r in rows}]
         if unused:
             raise ValueError(f"--rows {' '.join(self.rows)} run no row of the task of {', '.join(unused)}")
-        cfg = TaskEvalConfig(**_run_config(self), episodes=self.episodes, bootstrap=self.bootstrap)
+        if not self.baseline and not finetuned:
+            raise ValueError("--no-baseline needs --stage3 bundles: without them there is nothing to run")
+        cfg = TaskEvalConfig(
+            **_run_config(self), episodes=self.episodes, baseline=self.baseline, bootstrap=self.bootstrap
+        )
 
         def progress(row: str, column: str) -> None:
             print(f"[tasks] {row}: {column.replace('_', ' ')} done", file=sys.stderr, flush=True)

@@ -58,9 +58,13 @@ class TaskEpisode:
     mean_err_cm: float
     terminated: bool
     reason: str = ""
+    target_m: tuple[float, float, float] | None = None
+    """A reach episode's target in the world frame (m; z is its height above the ground); None for writing."""
 
 
-def score_task_episode(task: str, poi_err_m, terminated: bool, reason: str = "") -> TaskEpisode:
+def score_task_episode(
+    task: str, poi_err_m, terminated: bool, reason: str = "", target_m: tuple[float, float, float] | None = None
+) -> TaskEpisode:
     """Success of a ``writing`` or ``reach`` episode from its per-tick POI error (m) and how it ended."""
     err = _series(poi_err_m)
     if task == "writing":
@@ -78,4 +82,5 @@ def score_task_episode(task: str, poi_err_m, terminated: bool, reason: str = "")
         mean_err_cm=float(100.0 * finite.mean()) if len(finite) else float("nan"),
         terminated=bool(terminated),
         reason=reason if terminated else "",
+        target_m=None if target_m is None else tuple(float(v) for v in target_m),
     )

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from collections import Counter
 
+import numpy as np
+
 from trainer.eval.report import clean_json
 from trainer.eval.tasks import WITH, WITHOUT, TaskCell, TaskResults
 
@@ -39,11 +41,42 @@ def tasks_json(results: TaskResults, header: dict) -> dict:
     return clean_json({"table": "tasks", **header, "rows": rows})
 
 
-def _sr(c: TaskCell | None) -> str:
+def _sr(c: TaskCell | None, why_not: str) -> str:
     if c is None:
-        return "not run (no stage-3 bundle)"
+        return f"not run ({why_not})"
     lo, hi = c.success_ci
     return f"{c.success_rate:.2f} [{lo:.1f}, {hi:.1f}] (n={len(c.episodes)})"
+
+
+#: Reach target heights (m above the ground) at which the by-height table splits; targets lie in 0.7-1.25 m.
+REACH_HEIGHT_EDGES = (0.85, 1.05)
+
+
+def _reach_by_height(results: TaskResults) -> list[str]:
+    """Reach episodes of all scene families, grouped by the target's height: success and final error per band."""
+    bounds = ("..", *(f"{h:.2f}" for h in REACH_HEIGHT_EDGES), "..")
+    lines = []
+    for column in (WITHOUT, WITH):
+        cells = [r.cells.get(column) for r in results.rows if r.row.task == "reach"]
+        eps = [e for c in cells if c is not None for e in c.episodes if e.target_m is not None]
+        band = np.digitize([e.target_m[2] for e in eps], REACH_HEIGHT_EDGES)
+        for b in range(len(bounds) - 1):
+            sel = [e for e, k in zip(eps, band, strict=True) if k == b]
+            if sel:
+                sr, med = 100.0 * np.mean([e.success for e in sel]), np.median([e.final_err_cm for e in sel])
+                lines.append(
+                    f"| {bounds[b]}-{bounds[b + 1]} | {column.replace('_', ' ')} | {len(sel)} | {sr:.1f} | {med:.2f} |"
+                )
+    if not lines:
+        return []
+    head = ["", "## Reach by target height", "", "All reach rows together; the target's height above the ground."]
+    return [
+        *head,
+        "",
+        "| height m | policy | episodes | SR % | median final POI err. cm |",
+        "|---|---|---|---|---|",
+        *lines,
+    ]
 
 
 def tasks_markdown(results: TaskResults, header: dict, plots: list[str]) -> str:
@@ -55,6 +88,8 @@ def tasks_markdown(results: TaskResults, header: dict, plots: list[str]) -> str:
         out.append(f"- Stage-3 bundle for `{b['task']}` (w/ RL): `{b['path']}` (iteration {b['iteration']})")
     if not ck["stage3"]:
         out.append("- No stage-3 bundles given: the w/ RL column is not run.")
+    if not cfg["baseline"]:
+        out.append("- --no-baseline: the w/o RL column is not run.")
     out += [
         f"- {cfg['episodes']} episodes per row and policy, seed {cfg['seed']}; "
         f"{int(round(100 * cfg['ci_level']))}% percentile-bootstrap intervals. Definitions: docs/evaluation.md.",
@@ -64,8 +99,8 @@ def tasks_markdown(results: TaskResults, header: dict, plots: list[str]) -> str:
     ]
     for r in results.rows:
         out.append(
-            f"| {r.row.label} | {_sr(r.cells.get(WITHOUT))} | {r.row.paper_without:.2f} "
-            f"| {_sr(r.cells.get(WITH))} | {r.row.paper_with:.2f} |"
+            f"| {r.row.label} | {_sr(r.cells.get(WITHOUT), '--no-baseline')} | {r.row.paper_without:.2f} "
+            f"| {_sr(r.cells.get(WITH), 'no stage-3 bundle')} | {r.row.paper_with:.2f} |"
         )
     out += [
         "",
@@ -82,6 +117,7 @@ def tasks_markdown(results: TaskResults, header: dict, plots: list[str]) -> str:
             text = ", ".join(f"{k} {v}" for k, v in sorted(fails.items())) or "-"
             err = f"{c.final_err_cm:.2f}" if math.isfinite(c.final_err_cm) else "n/a"
             out.append(f"| {r.row.label} | {column.replace('_', ' ')} | {err} | {text} |")
+    out += _reach_by_height(results)
     out += ["", "## Plots", ""] + [f"![{p}]({p})" for p in plots]
     out += ["", f"Wall time: {results.seconds:.1f} s.", ""]
     return "\n".join(out)

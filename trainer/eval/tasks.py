@@ -42,6 +42,8 @@ class TaskEvalConfig(BootstrapConfig):
 
     episodes: int = 200
     """Episodes per row and policy."""
+    baseline: bool = True
+    """Also run the stage-2 controller alone (the "w/o RL" column); off when only stage-3 bundles are compared."""
 
 
 def task_env_config(num_envs: int, num_threads: int = 0) -> EnvConfig:
@@ -70,6 +72,7 @@ def run_task_batch(policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: 
     try:
         configure_for_eval(env.task, row)
         obs = env.restart()
+        targets = env.task.target.cpu().numpy().copy() if row.task == "reach" else [None] * num_envs
         rec = FirstEpisodeRecorder(num_envs)
         while not rec.all_done:
             with torch.inference_mode():
@@ -82,7 +85,7 @@ def run_task_batch(policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: 
     finally:
         env.close()
     return [
-        score_task_episode(row.task, rec.series(i, "err"), bool(rec.terminated[i]), rec.reason[i])
+        score_task_episode(row.task, rec.series(i, "err"), bool(rec.terminated[i]), rec.reason[i], targets[i])
         for i in range(num_envs)
     ]
 
@@ -104,7 +107,8 @@ class TaskCell:
 class TaskRowResult:
     row: TaskRow
     cells: dict[str, TaskCell | None]
-    """:data:`WITHOUT` and :data:`WITH` (None when no stage-3 bundle for the row's task was given)."""
+    """:data:`WITHOUT` and :data:`WITH` (None when not run: the baseline switched off, or no stage-3 bundle for
+    the row's task given)."""
 
 
 @dataclass
@@ -148,9 +152,12 @@ def evaluate_tasks(
     rows: tuple[TaskRow, ...] = TASK_ROWS,
     progress=None,
 ) -> TaskResults:
-    """Run table 2: every row with the KP5 bundle, and with the stage-3 bundle of its task when one is given."""
+    """Run table 2: every row with the KP5 bundle (unless ``cfg.baseline`` is off), and with the stage-3 bundle
+    of its task when one is given."""
     if cfg.episodes < 1:
         raise ValueError("episodes must be at least 1")
+    if not cfg.baseline and not finetuned:
+        raise ValueError("without the baseline column and with no stage-3 bundle there is nothing to run")
     t0 = time.time()
     by_task = finetuned_by_task(finetuned)
     rng = np.random.default_rng(cfg.seed)
@@ -159,7 +166,7 @@ def evaluate_tasks(
     for i, row in enumerate(rows):
         r = TASK_ROWS.index(row) if row in TASK_ROWS else i  # a row's episodes do not depend on the rows run with it
         cells: dict[str, TaskCell | None] = {}
-        policies = {WITHOUT: (kp_label, kp_bundle), WITH: by_task.get(row.task)}
+        policies = {WITHOUT: (kp_label, kp_bundle) if cfg.baseline else None, WITH: by_task.get(row.task)}
         for column, entry in policies.items():
             if entry is None:
                 cells[column] = None
