@@ -231,8 +231,6 @@ class TasksArgs:
         unused = [str(p) for p, b in finetuned if self.rows and b.task not in {r.task for r in rows}]
         if unused:
             raise ValueError(f"--rows {' '.join(self.rows)} run no row of the task of {', '.join(unused)}")
-        if not self.baseline and not finetuned:
-            raise ValueError("--no-baseline needs --stage3 bundles: without them there is nothing to run")
         cfg = TaskEvalConfig(
             **_run_config(self), episodes=self.episodes, baseline=self.baseline, bootstrap=self.bootstrap
         )

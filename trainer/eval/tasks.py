@@ -157,7 +157,7 @@ def evaluate_tasks(
     if cfg.episodes < 1:
         raise ValueError("episodes must be at least 1")
     if not cfg.baseline and not finetuned:
-        raise ValueError("without the baseline column and with no stage-3 bundle there is nothing to run")
+        raise ValueError("with the baseline off (--no-baseline) and no stage-3 bundle there is nothing to run")
     t0 = time.time()
     by_task = finetuned_by_task(finetuned)
     rng = np.random.default_rng(cfg.seed)
