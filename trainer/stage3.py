@@ -73,8 +73,8 @@ class Stage3(Stage):
             cfg.env, task_spec, self.decoder, seed=seed + 1000 * dist.rank, device=device,
             stagger_first_episodes=True, poi_precision=cfg.stage3_poi_precision,
         )  # fmt: skip
-        obs = self.env.get_observations()
         self.actor = LatentPolicy(self.kp_encoder, self.corrector)
+        obs = self.actor.with_latent(self.env.get_observations())
         groups = {"actor": ["policy"], "critic": ["critic"]}
         with contextlib.redirect_stdout(io.StringIO()):
             critic = MLPModel(obs, groups, "critic", 1, hidden_dims=list(self.policy_config.value_hidden),
@@ -120,7 +120,8 @@ class Stage3(Stage):
         with torch.inference_mode():
             for _ in range(self.cfg.ppo.num_steps_per_env):
                 z = self.alg.act(self.obs)
-                self.obs, rewards, dones, extras = self.env.step(z)
+                obs, rewards, dones, extras = self.env.step(z)
+                self.obs = self.actor.with_latent(obs)
                 self.alg.process_env_step(self.obs, rewards, dones, extras)
                 self.stats.add_step(rewards, extras)
                 successes.append(extras["episodes"]["success"].float())

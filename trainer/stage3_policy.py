@@ -2,7 +2,9 @@
 
 Mean ``normalize(E_kp(o) + alpha * g(o, E_kp(o)))``, a diagonal Gaussian with the corrector's learnable
 log-std (init 0.1). Observations reach it flattened into one vector (rsl_rl stores 2-D observation groups):
-``[kp_tokens 5x45 (NaN -> 0), kp_visible 5, proprio 450, boxes 5x7]``.
+``[kp_tokens 5x45 (NaN -> 0), kp_visible 5, proprio 450, boxes 5x7]``. The frozen encoder's latent rides along
+as a group of its own (:meth:`LatentPolicy.with_latent`, once per env step), so the PPO update reads it from the
+rollout instead of running the encoder again on every minibatch of every epoch.
 """
 
 from __future__ import annotations
@@ -10,11 +12,14 @@ from __future__ import annotations
 import math
 
 import torch
+from tensordict import TensorDict
 from torch import nn
 
 from anybody_studio.policy import layout as L
 
 KP_DIM = L.NUM_KP * L.KP_TOKEN_DIM
+LATENT_GROUP = "z_enc"
+"""Observation group of the frozen encoder's latent (added by :meth:`LatentPolicy.with_latent`)."""
 POLICY_OBS_DIM = KP_DIM + L.NUM_KP + L.PROPRIO_DIM + L.NUM_BOXES * L.BOX_DIM
 
 
@@ -53,16 +58,24 @@ class LatentPolicy(nn.Module):
         return self
 
     # -- the deterministic policy ---------------------------------------------------------------
-    def latents(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(z_enc, policy mean) for flattened observations."""
-        tokens, visible, proprio, boxes = unpack_policy_obs(x)
+    def with_latent(self, obs: TensorDict) -> TensorDict:
+        """``obs`` with the frozen encoder's latent of its policy observations added (group :data:`LATENT_GROUP`)."""
+        tokens, visible, proprio, _ = unpack_policy_obs(obs[self.obs_group])
         with torch.no_grad():
-            z_enc = self.kp_encoder(tokens, visible, proprio)
+            obs[LATENT_GROUP] = self.kp_encoder(tokens, visible, proprio)
+        return obs
+
+    def latents(self, x: torch.Tensor, z_enc: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """(z_enc, policy mean) for flattened observations; the encoder runs only when ``z_enc`` is not given."""
+        tokens, visible, proprio, boxes = unpack_policy_obs(x)
+        if z_enc is None:
+            with torch.no_grad():
+                z_enc = self.kp_encoder(tokens, visible, proprio)
         dz = self.corrector(tokens, visible, proprio, z_enc, boxes)
         return z_enc, self.corrector.corrected(z_enc, dz)
 
     def forward(self, obs, masks=None, hidden_state=None, stochastic_output: bool = False) -> torch.Tensor:
-        z_enc, mean = self.latents(obs[self.obs_group])
+        z_enc, mean = self.latents(obs[self.obs_group], obs.get(LATENT_GROUP, None))
         self._mean, self._z_enc = mean, z_enc
         if stochastic_output:
             return mean + self.output_std * torch.randn_like(mean)

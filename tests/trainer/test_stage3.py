@@ -11,7 +11,7 @@ from anybody_studio.robot import facts as F
 from anybody_studio.sim.state import RobotState
 from trainer.cli import main
 from trainer.config import train_config
-from trainer.stage3_policy import LatentPolicy, pack_policy_obs, unpack_policy_obs
+from trainer.stage3_policy import LATENT_GROUP, LatentPolicy, pack_policy_obs, unpack_policy_obs
 from trainer.tasks import make_task
 from trainer.tasks.base import KeypointTaskEnv
 from trainer.tasks.reach import box_penetration
@@ -232,6 +232,20 @@ def test_the_prior_kl_term_pulls_the_corrector_back():
     assert "loss/prior_kl" not in free.iterate() and pulled.iterate()["loss/prior_kl"] > 0
     pulled.close()
     free.close()
+
+
+def test_the_update_reads_the_encoders_latent_from_the_rollout():
+    """The frozen encoder runs once per env step; PPO's epochs reuse the latent stored with the rollout."""
+    stage = _shifted_stage3(0.0)
+    calls = []
+    stage.kp_encoder.register_forward_hook(lambda *_: calls.append(1))
+    stage.iterate()
+    assert len(calls) == stage.cfg.ppo.num_steps_per_env  # none in the update's epochs and minibatches
+    stored = stage.alg.storage.observations.flatten(0, 1)
+    tokens, visible, proprio, _ = unpack_policy_obs(stored["policy"])
+    with torch.no_grad():
+        torch.testing.assert_close(stored[LATENT_GROUP], stage.kp_encoder(tokens, visible, proprio))
+    stage.close()
 
 
 def test_a_value_net_rate_of_its_own_needs_the_fixed_schedule():
