@@ -51,12 +51,7 @@ def main() -> None:
     stage = Stage3(cfg, load_bundle(KP5), args.task, 0, "cpu", DistInfo(), {})
     stage.iterate()  # warm-up: one rollout and its update
     t0 = time.perf_counter()
-    with torch.inference_mode():  # one more rollout into the storage, without its update
-        for _ in range(cfg.ppo.num_steps_per_env):
-            obs, rewards, dones, extras = stage.env.step(stage.alg.act(stage.obs))
-            stage.obs = stage.actor.with_latent(obs)
-            stage.alg.process_env_step(stage.obs, rewards, dones, extras)
-        stage.alg.compute_returns(stage.obs)
+    stage.collect()  # one more rollout into the storage, without its update
     collect = time.perf_counter() - t0
     state = copy.deepcopy(stage.alg.save())
     stored = stage.alg.storage.observations

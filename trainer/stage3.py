@@ -116,16 +116,7 @@ class Stage3(Stage):
             self._set_actor_lr(cfg.stage3_lr * min(1.0, (since_warmup + 1) / max(ramp, 1)))
         self.alg.train_mode()
         t0 = time.time()
-        successes = []
-        with torch.inference_mode():
-            for _ in range(self.cfg.ppo.num_steps_per_env):
-                z = self.alg.act(self.obs)
-                obs, rewards, dones, extras = self.env.step(z)
-                self.obs = self.actor.with_latent(obs)
-                self.alg.process_env_step(self.obs, rewards, dones, extras)
-                self.stats.add_step(rewards, extras)
-                successes.append(extras["episodes"]["success"].float())
-            self.alg.compute_returns(self.obs)
+        successes = self.collect()
         t1 = time.time()
         with update_threads(self.device, self.cfg.update_threads):
             losses = self.alg.update()
@@ -146,6 +137,20 @@ class Stage3(Stage):
         out["stage3/critic_warmup"] = float(warmup)
         out["stage3/moment_warmup"] = float(moments)
         return out
+
+    def collect(self) -> list[torch.Tensor]:
+        """One rollout into PPO's storage, its returns computed; the success flags of the episodes that ended."""
+        successes = []
+        with torch.inference_mode():
+            for _ in range(self.cfg.ppo.num_steps_per_env):
+                z = self.alg.act(self.obs)
+                obs, rewards, dones, extras = self.env.step(z)
+                self.obs = self.actor.with_latent(obs)
+                self.alg.process_env_step(self.obs, rewards, dones, extras)
+                self.stats.add_step(rewards, extras)
+                successes.append(extras["episodes"]["success"].float())
+            self.alg.compute_returns(self.obs)
+        return successes
 
     def _set_actor_lr(self, lr: float) -> None:
         """The corrector's rate: the first parameter group (its own beside ``stage3_critic_lr``'s, else the one
