@@ -32,7 +32,6 @@ def timed_update(stage: Stage3, observations, state: dict) -> float:
     """Seconds of one ``PPO.update`` over the stored rollout with ``observations`` in place, from ``state``."""
     stage.alg.load(copy.deepcopy(state), None, strict=True)  # both ways start from the same weights and Adam state
     stage.alg.storage.observations = observations
-    stage.alg.storage.step = stage.alg.storage.num_transitions_per_env
     t = time.perf_counter()
     with update_threads(stage.device, stage.cfg.update_threads):
         stage.alg.update()
