@@ -313,6 +313,10 @@ class StudioApp:
         self._thread = threading.Thread(target=self.run, name="studio-loop", daemon=True)
         self._thread.start()
 
+    def request_stop(self) -> None:
+        """Stop serving soon; the one stop a signal handler may call (see RealTimeLoop.request_stop)."""
+        self.loop.request_stop()
+
     def stop(self) -> None:
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():

@@ -16,6 +16,18 @@ from anybody_studio.server.app import StudioApp, StudioConfig, StudioError
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 
+def stop_on_signals(app) -> None:
+    """Ctrl+C or SIGTERM stops ``app`` cleanly; a second one ends the process at once."""
+
+    def on_signal(signum, frame) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_DFL)
+        app.request_stop()  # no lock, no print: this runs on the loop's thread, wherever it was
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+
 def main(argv: list[str] | None = None) -> int:
     config = tyro.cli(StudioConfig, args=argv, description=__doc__)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s", datefmt="%H:%M:%S")
@@ -27,12 +39,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"anybody-studio: error: {e}", file=sys.stderr)
         return 2
 
-    def on_signal(signum, frame) -> None:
-        app.stop()
-
     # Before the URLs are printed: whoever reads them may signal at once (a script, a test).
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop_on_signals(app)
     if config.host not in LOCAL_HOSTS:
         print(f"anybody-studio: warning: serving on {config.host}, reachable from other machines", file=sys.stderr)
     print(f"AnyBody Studio running at {app.url}  (policy: {app.session.controller_label})", flush=True)

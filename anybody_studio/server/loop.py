@@ -85,6 +85,7 @@ class RealTimeLoop:
         self._win_sim_time = 0.0
         self._win_behind = False
         self._worst_tick = 0.0
+        self._stop_requested = False
 
     # -------------------------------------------------------------------------------------- one pass
     def apply_commands(self) -> int:
@@ -178,9 +179,17 @@ class RealTimeLoop:
             )
 
     # ------------------------------------------------------------------------------------- forever
+    def request_stop(self) -> None:
+        """End :meth:`run` within one pause; safe in a signal handler.
+
+        It only sets a flag. ``Event.set`` there could deadlock: the handler runs on the loop's own thread,
+        which may be holding that event's lock inside ``stop.wait``.
+        """
+        self._stop_requested = True
+
     def run(self, stop: threading.Event) -> None:
-        """Loop until ``stop`` is set."""
-        while not stop.is_set():
+        """Loop until ``stop`` is set or :meth:`request_stop` is called."""
+        while not (stop.is_set() or self._stop_requested):
             pause = self.run_once()
             if pause > 0:
                 stop.wait(pause)
