@@ -211,7 +211,6 @@ class StudioApp:
                 client.add_notification("Untrained policy", self.warning, color="yellow", auto_close_seconds=15.0)
 
         self.loop = RealTimeLoop(self.session, self.queue, render=self.render, render_hz=config.render_hz)
-        self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.api = self._start_api() if config.api else None
 
@@ -304,7 +303,7 @@ class StudioApp:
         self.watcher.start()
         self.job_monitor.start()
         try:
-            self.loop.run(self._stop)
+            self.loop.run()
         finally:
             self.close()
 
@@ -314,11 +313,12 @@ class StudioApp:
         self._thread.start()
 
     def request_stop(self) -> None:
-        """Stop serving soon; the one stop a signal handler may call (see RealTimeLoop.request_stop)."""
+        """Stop serving soon; safe in a signal handler (see RealTimeLoop.request_stop)."""
         self.loop.request_stop()
 
     def stop(self) -> None:
-        self._stop.set()
+        """Stop serving and wait for the background loop of :meth:`start`."""
+        self.request_stop()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=5.0)
 

@@ -8,7 +8,6 @@ It measures what a tick and a frame cost and the real-time factor actually achie
 from __future__ import annotations
 
 import logging
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -180,16 +179,16 @@ class RealTimeLoop:
 
     # ------------------------------------------------------------------------------------- forever
     def request_stop(self) -> None:
-        """End :meth:`run` within one pause; safe in a signal handler.
+        """End :meth:`run` within one pause (at most 10 ms); safe in a signal handler: it only sets a flag.
 
-        It only sets a flag. ``Event.set`` there could deadlock: the handler runs on the loop's own thread,
-        which may be holding that event's lock inside ``stop.wait``.
+        The loop takes no lock between passes, so a handler that interrupts it anywhere cannot deadlock on one
+        (as ``Event.set`` could, interrupting this thread inside that event's ``wait``).
         """
         self._stop_requested = True
 
-    def run(self, stop: threading.Event) -> None:
-        """Loop until ``stop`` is set or :meth:`request_stop` is called."""
-        while not (stop.is_set() or self._stop_requested):
+    def run(self) -> None:
+        """Loop until :meth:`request_stop` is called."""
+        while not self._stop_requested:
             pause = self.run_once()
             if pause > 0:
-                stop.wait(pause)
+                time.sleep(pause)
