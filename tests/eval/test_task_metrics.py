@@ -40,3 +40,15 @@ def test_scored_episodes_report_errors_and_reject_unknown_tasks():
     assert not f.success and f.reason == "fall"
     with pytest.raises(ValueError, match="locomotion"):
         score_task_episode("locomotion", np.array([0.0]), terminated=False)
+
+
+def test_writing_reports_the_lead_in_and_the_word_apart_and_still_judges_both():
+    err = np.r_[np.full(10, 0.02), [0.08], np.full(20, 0.03), [0.045]]  # the largest error just before the word
+    e = score_task_episode("writing", err, terminated=False, lead_in_ticks=11)
+    assert not e.success  # the lead-in's 8 cm still fails the word
+    assert e.lead_in_max_err_cm == pytest.approx(8.0) and e.word_max_err_cm == pytest.approx(4.5)
+    assert e.max_err_cm == pytest.approx(8.0)
+    late = score_task_episode("writing", err, terminated=False, lead_in_ticks=10)
+    assert late.lead_in_max_err_cm == pytest.approx(2.0) and late.word_max_err_cm == pytest.approx(8.0)
+    r = score_task_episode("reach", err, terminated=False)
+    assert r.lead_in_max_err_cm is None and r.word_max_err_cm is None

@@ -150,7 +150,33 @@ def test_reach_episodes_carry_their_targets_and_writing_episodes_none():
     reach, writing = evaluate_tasks(kp, [], cfg, rows=select_task_rows(("reach_barrier", "writing"))).rows
     heights = [e.target_m[2] for e in reach.cells["without_rl"].episodes]
     assert len(set(heights)) == 4 and all(0.7 <= h <= 1.25 for h in heights)
-    assert all(e.target_m is None for e in writing.cells["without_rl"].episodes)
+    words = writing.cells["without_rl"].episodes
+    assert all(e.target_m is None for e in words)
+    assert all(e.lead_in_max_err_cm is not None for e in words)
+    assert all(e.lead_in_max_err_cm is None and e.word_max_err_cm is None for e in reach.cells["without_rl"].episodes)
+    for e in words:  # the two parts cover the episode: its largest error is one of theirs
+        parts = [v for v in (e.lead_in_max_err_cm, e.word_max_err_cm) if v is not None]
+        assert e.max_err_cm == pytest.approx(max(parts))
+
+
+def test_writing_lead_in_ends_where_the_target_reaches_the_word(monkeypatch):
+    from trainer.eval.tasks import run_task_batch
+    from trainer.tasks.writing import WritingTask
+
+    original = WritingTask.reset
+
+    def slow_start(self, ids, state):  # the lead-in lasts exactly 0.1 s (5 ticks), the word 0.2 s more
+        original(self, ids, state)
+        lead = (self.points[ids, 1] - self.points[ids, 0]).norm(dim=-1)
+        self.speed[ids] = lead / 0.1
+        self.duration[ids] = 0.29
+
+    monkeypatch.setattr(WritingTask, "reset", slow_start)
+    kp = make_untrained_bundle("tiny", "kp5", seed=3)
+    row = next(r for r in TASK_ROWS if r.task == "writing")
+    episodes = run_task_batch(kp, row, 2, 0, TaskEvalConfig(episodes=2, num_threads=1))
+    for e in episodes:
+        assert e.ticks == 15 and e.lead_in_max_err_cm is not None and e.word_max_err_cm is not None
 
 
 def _reach_episode(height: float, success: bool, final_err_cm: float) -> TaskEpisode:
@@ -172,6 +198,22 @@ def test_the_report_splits_reach_episodes_by_target_height():
     assert "| 0.85-1.05 | without rl | 1 | 100.0 | 1.50 |" in md
     assert "| 1.05-.. | without rl | 1 | 0.0 | 3.00 |" in md
     assert "| with rl |" not in md
+
+
+def test_the_report_says_where_each_words_largest_error_falls():
+    def word(lead: float, rest: float, fell: bool = False) -> TaskEpisode:
+        return TaskEpisode(False, 300, rest, max(lead, rest), 3.0, fell, lead_in_max_err_cm=lead, word_max_err_cm=rest)
+
+    eps = [word(9.0, 4.0), word(3.0, 7.0), word(6.0, 4.5, fell=True), word(2.0, 4.9)]
+    row = next(r for r in TASK_ROWS if r.task == "writing")
+    res = TaskResults([TaskRowResult(row, {"without_rl": None, "with_rl": TaskCell("b", eps, 0.0, (0, 0), 5.0)})], 1.0)
+    header = {"checkpoints": {"kp5": {"path": "kp5.pt", "iteration": 1}, "stage3": []},
+              "config": {"episodes": 4, "seed": 0, "ci_level": 0.95, "baseline": False}}  # fmt: skip
+    md = tasks_markdown(res, header, [])
+    assert "## Writing: the lead-in and the word" in md
+    assert "| with rl | 4 | 4.50 | 4.70 | 2 | 2 |" in md  # medians 4.5 and 4.7; 9 and 6 in the lead-in; 2 kept
+    reach_only = TaskResults([TaskRowResult(TASK_ROWS[0], {"without_rl": None, "with_rl": None})], 1.0)
+    assert "Writing: the lead-in" not in tasks_markdown(reach_only, header, [])
 
 
 def test_reach_is_scored_at_the_time_limit_even_when_the_training_success_is_met(monkeypatch):

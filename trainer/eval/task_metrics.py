@@ -60,12 +60,31 @@ class TaskEpisode:
     reason: str = ""
     target_m: tuple[float, float, float] | None = None
     """A reach episode's target in the world frame (m; z is its height above the ground); None for writing."""
+    lead_in_max_err_cm: float | None = None
+    """Writing: the largest POI error over the lead-in (the move from the wrist's start to the word's first
+    point); None for reach or when not known."""
+    word_max_err_cm: float | None = None
+    """Writing: the largest POI error over the rest (the word's strokes and pen-up moves, then the hold)."""
+
+
+def _largest_cm(err: np.ndarray) -> float | None:
+    if len(err) == 0:
+        return None
+    return float(100.0 * err.max()) if np.isfinite(err).all() else float("inf")
 
 
 def score_task_episode(
-    task: str, poi_err_m, terminated: bool, reason: str = "", target_m: tuple[float, float, float] | None = None
+    task: str,
+    poi_err_m,
+    terminated: bool,
+    reason: str = "",
+    target_m: tuple[float, float, float] | None = None,
+    lead_in_ticks: int | None = None,
 ) -> TaskEpisode:
-    """Success of a ``writing`` or ``reach`` episode from its per-tick POI error (m) and how it ended."""
+    """Success of a ``writing`` or ``reach`` episode from its per-tick POI error (m) and how it ended.
+
+    ``lead_in_ticks`` (writing): how many of the first ticks belong to the lead-in, to report the largest error
+    of the lead-in and of the word apart (success still judges every tick)."""
     err = _series(poi_err_m)
     if task == "writing":
         ok = writing_success(err, terminated)
@@ -78,9 +97,11 @@ def score_task_episode(
         success=ok,
         ticks=len(err),
         final_err_cm=float(100.0 * err[-1]),
-        max_err_cm=float(100.0 * err.max()) if np.isfinite(err).all() else float("inf"),
+        max_err_cm=_largest_cm(err),
         mean_err_cm=float(100.0 * finite.mean()) if len(finite) else float("nan"),
         terminated=bool(terminated),
         reason=reason if terminated else "",
         target_m=None if target_m is None else tuple(float(v) for v in target_m),
+        lead_in_max_err_cm=None if lead_in_ticks is None else _largest_cm(err[:lead_in_ticks]),
+        word_max_err_cm=None if lead_in_ticks is None else _largest_cm(err[lead_in_ticks:]),
     )

@@ -8,6 +8,7 @@ from collections import Counter
 import numpy as np
 
 from trainer.eval.report import clean_json
+from trainer.eval.task_metrics import WRITING_TOLERANCE
 from trainer.eval.tasks import WITH, WITHOUT, TaskCell, TaskResults
 
 
@@ -79,6 +80,40 @@ def _reach_by_height(results: TaskResults) -> list[str]:
     ]
 
 
+def _writing_phases(results: TaskResults) -> list[str]:
+    """Writing episodes split at the word's first point: where each word's largest error falls."""
+    lines = []
+    for r in results.rows:
+        for column, c in r.cells.items():
+            eps = [e for e in c.episodes if e.word_max_err_cm is not None] if c is not None else []
+            if not eps:
+                continue
+            lead = [e.lead_in_max_err_cm if e.lead_in_max_err_cm is not None else 0.0 for e in eps]
+            word = [e.word_max_err_cm for e in eps]
+            in_lead = sum(a > b for a, b in zip(lead, word, strict=True))
+            within = sum(w <= 100.0 * WRITING_TOLERANCE and not e.terminated for w, e in zip(word, eps, strict=True))
+            lines.append(
+                f"| {column.replace('_', ' ')} | {len(eps)} | {np.median(lead):.2f} | {np.median(word):.2f} "
+                f"| {in_lead} | {within} |"
+            )
+    if not lines:
+        return []
+    return [
+        "",
+        "## Writing: the lead-in and the word",
+        "",
+        "Each word's largest POI error over the lead-in (the move from the wrist's start to the word's first point) and "
+        "over the rest (strokes, pen-up moves, the final hold). Success judges both; the last column counts the words "
+        f"that would succeed if the lead-in were not judged (within {100 * WRITING_TOLERANCE:.0f} cm over the rest, "
+        "no fall).",
+        "",
+        "| policy | words | largest err. lead-in cm (median) | largest err. word cm (median) "
+        "| words whose largest err. is in the lead-in | words within tolerance after the lead-in |",
+        "|---|---|---|---|---|---|",
+        *lines,
+    ]
+
+
 def tasks_markdown(results: TaskResults, header: dict, plots: list[str]) -> str:
     ck = header["checkpoints"]
     cfg = header["config"]
@@ -118,6 +153,7 @@ def tasks_markdown(results: TaskResults, header: dict, plots: list[str]) -> str:
             err = f"{c.final_err_cm:.2f}" if math.isfinite(c.final_err_cm) else "n/a"
             out.append(f"| {r.row.label} | {column.replace('_', ' ')} | {err} | {text} |")
     out += _reach_by_height(results)
+    out += _writing_phases(results)
     out += ["", "## Plots", ""] + [f"![{p}]({p})" for p in plots]
     out += ["", f"Wall time: {results.seconds:.1f} s.", ""]
     return "\n".join(out)

@@ -73,6 +73,9 @@ def run_task_batch(policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: 
         configure_for_eval(env.task, row)
         obs = env.restart()
         targets = env.task.target.cpu().numpy().copy() if row.task == "reach" else [None] * num_envs
+        lead_in = [None] * num_envs
+        if row.task == "writing":  # ticks k = 0, 1, ... lie at (k + 1) dt: those up to the word's start are lead-in
+            lead_in = torch.floor(env.task.lead_in_s() / env.dt + 1e-6).long().tolist()
         rec = FirstEpisodeRecorder(num_envs)
         while not rec.all_done:
             with torch.inference_mode():
@@ -85,7 +88,9 @@ def run_task_batch(policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: 
     finally:
         env.close()
     return [
-        score_task_episode(row.task, rec.series(i, "err"), bool(rec.terminated[i]), rec.reason[i], targets[i])
+        score_task_episode(
+            row.task, rec.series(i, "err"), bool(rec.terminated[i]), rec.reason[i], targets[i], lead_in[i]
+        )
         for i in range(num_envs)
     ]
 

@@ -106,6 +106,10 @@ class WritingTask(Task):
         p1 = self.points.gather(1, hi[..., None].expand(hi.shape + (3,)))
         return p0 + w * (p1 - p0)
 
+    def lead_in_s(self) -> torch.Tensor:
+        """(N,) when each env's target reaches its word's first point (s after the episode's start)."""
+        return (self.points[:, 1] - self.points[:, 0]).norm(dim=-1) / self.speed
+
     def targets(self, times):
         out = torch.full((self.n, 5) + times.shape[1:] + (3,), math.nan, device=self.device)
         out[:, 2] = self.wrist_target(times)
@@ -118,7 +122,7 @@ class WritingTask(Task):
         err = (state.body_pos_w[:, RIGHT_WRIST] - target).norm(dim=-1)
         self.sq_err += err.square()
         self.steps += 1
-        writing = self.t * self.speed > (self.points[:, 1] - self.points[:, 0]).norm(dim=-1)  # past the lead-in
+        writing = self.t > self.lead_in_s()
         self.max_err = torch.where(writing, torch.maximum(self.max_err, err), self.max_err)
         tilt = projected_gravity(state.body_quat_w[:, ANCHOR_ID])[:, :2].square().sum(-1)
         return {
