@@ -8,7 +8,7 @@ from collections import Counter
 import numpy as np
 
 from trainer.eval.report import clean_json
-from trainer.eval.task_metrics import WRITING_TOLERANCE
+from trainer.eval.task_metrics import WRITING_TOLERANCE, writing_success
 from trainer.eval.tasks import WITH, WITHOUT, TaskCell, TaskResults
 
 
@@ -91,7 +91,7 @@ def _writing_phases(results: TaskResults) -> list[str]:
             lead = [e.lead_in_max_err_cm if e.lead_in_max_err_cm is not None else 0.0 for e in eps]
             word = [e.word_max_err_cm for e in eps]
             in_lead = sum(a > b for a, b in zip(lead, word, strict=True))
-            within = sum(w <= 100.0 * WRITING_TOLERANCE and not e.terminated for w, e in zip(word, eps, strict=True))
+            within = sum(writing_success([w / 100.0], e.terminated) for w, e in zip(word, eps, strict=True))
             lines.append(
                 f"| {column.replace('_', ' ')} | {len(eps)} | {np.median(lead):.2f} | {np.median(word):.2f} "
                 f"| {in_lead} | {within} |"
