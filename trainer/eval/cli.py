@@ -5,6 +5,7 @@
     anybody-eval tasks --checkpoint runs/kp5/final.pt --stage3 runs/reach/final.pt runs/writing/final.pt --out eval/t2
     anybody-eval studio --checkpoint runs/kp5/final.pt --out eval/studio
     anybody-eval steering --checkpoint runs/kp5/checkpoints/ckpt_000150.pt runs/kp5/final.pt --out eval/steer
+    anybody-eval writing-profile --stage3 runs/writing/final.pt --out eval/wp
 
 Each writes OUT/<table>.md (ours beside the paper), OUT/<table>.json (every number) and PNG plots.
 Definitions: docs/evaluation.md.
@@ -320,12 +321,55 @@ class SteeringArgs:
         return 0
 
 
+@dataclass(frozen=True)
+class WritingProfileArgs:
+    """Where a writing corrector's error lies: by phase, near corners or away, by speed, by axis, by frequency."""
+
+    stage3: Path
+    """The stage-3 writing bundle (it holds the KP5 encoder and decoder it corrects)."""
+    out: Path
+    """Folder for writing_profile.md and writing_profile.json."""
+    episodes: int = 50
+    """Words (table 2's writing row at --seed: its first --episodes episodes)."""
+    seed: int = 0
+    """Seed of the task envs, as in ``anybody-eval tasks``."""
+    batch_size: int = 256
+    """Most envs stepped at once."""
+    num_threads: int = 0
+    """Physics worker threads (0: all cores)."""
+    device: str = "cpu"
+    """Torch device of the env and the networks."""
+
+    def run(self) -> int:
+        from anybody_studio.atomic_io import atomic_write_text
+        from trainer.eval.report import write_json
+        from trainer.eval.tasks import TaskEvalConfig
+        from trainer.eval.writing_profile import writing_profile, writing_profile_markdown, writing_traces
+
+        if self.episodes < 1:
+            raise ValueError("--episodes must be at least 1")
+        bundle = load_bundle(self.stage3)
+        if bundle.stage != "residual" or bundle.task != "writing":
+            raise BundleError(f"{self.stage3} is not a stage-3 writing bundle ({bundle.stage}, task {bundle.task!r})")
+        cfg = TaskEvalConfig(**_run_config(self), episodes=self.episodes, baseline=False)
+        profile = writing_profile(writing_traces(bundle, cfg))
+        self.out.mkdir(parents=True, exist_ok=True)
+        write_json(self.out / "writing_profile.json", {"bundle": _bundle_info(self.stage3, bundle), "seed": self.seed,
+                                                       **profile})  # fmt: skip
+        atomic_write_text(
+            self.out / "writing_profile.md", writing_profile_markdown(profile, str(self.stage3), self.seed)
+        )
+        print(f"wrote {self.out / 'writing_profile.md'}")
+        return 0
+
+
 COMMANDS = {
     "tracking": TrackingArgs,
     "survival": SurvivalArgs,
     "tasks": TasksArgs,
     "studio": StudioArgs,
     "steering": SteeringArgs,
+    "writing-profile": WritingProfileArgs,
 }
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -60,7 +61,30 @@ def configure_for_eval(task, row: TaskRow) -> None:
         task.families = (row.family,)
 
 
-def run_task_batch(policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: TaskEvalConfig) -> list[TaskEpisode]:
+class TaskProbe(Protocol):
+    """Extra per-tick values of a task batch's first episodes (e.g. :mod:`trainer.eval.writing_profile`)."""
+
+    def start(self, env) -> None:
+        """Called once the first episodes are laid out (after the env's restart)."""
+
+    def tick(self, env) -> dict[str, np.ndarray]:
+        """(N, ...) values to record after each step."""
+
+    def finish(self, recorder: FirstEpisodeRecorder) -> None:
+        """Called with the batch's recorder once every first episode has ended."""
+
+
+def row_batches(row: TaskRow, cfg: TaskEvalConfig) -> list[tuple[int, int]]:
+    """(envs, seed) of each batch of ``row``'s episodes: the same episodes whatever else is run beside the row."""
+    r = TASK_ROWS.index(row)
+    batch = max(1, min(cfg.batch_size, cfg.episodes))
+    starts = range(0, cfg.episodes, batch)
+    return [(min(batch, cfg.episodes - start), cfg.seed + 1000 * r + k) for k, start in enumerate(starts)]
+
+
+def run_task_batch(
+    policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: TaskEvalConfig, probe: TaskProbe | None = None
+) -> list[TaskEpisode]:
     """``num_envs`` first episodes of ``row`` under ``policy`` (a KP5 or residual bundle)."""
     from trainer.tasks import make_task
     from trainer.tasks.base import KeypointTaskEnv
@@ -77,16 +101,21 @@ def run_task_batch(policy: Bundle, row: TaskRow, num_envs: int, seed: int, cfg: 
         if row.task == "writing":  # ticks k = 0, 1, ... lie at (k + 1) dt: those up to the word's start are lead-in
             lead_in = torch.floor(env.task.lead_in_s() / env.dt + 1e-6).long().tolist()
         rec = FirstEpisodeRecorder(num_envs)
+        if probe is not None:
+            probe.start(env)
         while not rec.all_done:
             with torch.inference_mode():
                 _, z, _ = net(*unpack_policy_obs(obs["policy"]))
             obs, _, done, extras = env.step(z)
-            rec.record(err=extras["tracking_error"]["poi_pos"].cpu().numpy())
+            extra = probe.tick(env) if probe is not None else {}
+            rec.record(err=extras["tracking_error"]["poi_pos"].cpu().numpy(), **extra)
             done_np = done.bool().cpu().numpy()
             terminated = done_np & ~extras["time_outs"].cpu().numpy()
             rec.end(done_np, terminated, first_reasons(extras["termination"], num_envs))
     finally:
         env.close()
+    if probe is not None:
+        probe.finish(rec)
     return [
         score_task_episode(
             row.task, rec.series(i, "err"), bool(rec.terminated[i]), rec.reason[i], targets[i], lead_in[i]
@@ -166,10 +195,8 @@ def evaluate_tasks(
     t0 = time.time()
     by_task = finetuned_by_task(finetuned)
     rng = np.random.default_rng(cfg.seed)
-    batch = max(1, min(cfg.batch_size, cfg.episodes))
     out = []
-    for i, row in enumerate(rows):
-        r = TASK_ROWS.index(row) if row in TASK_ROWS else i  # a row's episodes do not depend on the rows run with it
+    for row in rows:
         cells: dict[str, TaskCell | None] = {}
         policies = {WITHOUT: (kp_label, kp_bundle) if cfg.baseline else None, WITH: by_task.get(row.task)}
         for column, entry in policies.items():
@@ -178,9 +205,8 @@ def evaluate_tasks(
                 continue
             label, bundle = entry
             episodes: list[TaskEpisode] = []
-            for k, start in enumerate(range(0, cfg.episodes, batch)):
-                n = min(batch, cfg.episodes - start)
-                episodes += run_task_batch(bundle, row, n, cfg.seed + 1000 * r + k, cfg)
+            for n, seed in row_batches(row, cfg):
+                episodes += run_task_batch(bundle, row, n, seed, cfg)
             cells[column] = _cell(label, episodes, rng, cfg)
             if progress is not None:
                 progress(row.key, column)

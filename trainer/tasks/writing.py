@@ -54,6 +54,8 @@ class WritingTask(Task):
         self.sq_err = torch.zeros(n, device=self.device)
         self.steps = torch.zeros(n, device=self.device)
         self.max_err = torch.zeros(n, device=self.device)
+        self.wrist_offset = torch.zeros(n, 3, device=self.device)
+        """(N, 3) the wrist's offset from its target at the last step (world frame, m)."""
         self.words: list[str] = [""] * n
 
     def _sample_path(self, wrist: np.ndarray, torso: np.ndarray, yaw: float) -> tuple[str, np.ndarray]:
@@ -119,7 +121,8 @@ class WritingTask(Task):
         now = self.t[:, None]
         target = self.wrist_target(now)[:, 0]
         vel = (self.wrist_target(now + 0.02)[:, 0] - target) / 0.02
-        err = (state.body_pos_w[:, RIGHT_WRIST] - target).norm(dim=-1)
+        self.wrist_offset = state.body_pos_w[:, RIGHT_WRIST] - target
+        err = self.wrist_offset.norm(dim=-1)
         self.sq_err += err.square()
         self.steps += 1
         writing = self.t > self.lead_in_s()
