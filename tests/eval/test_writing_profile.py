@@ -59,7 +59,7 @@ def test_a_slow_swing_lands_in_the_lowest_band_and_errors_over_5_cm_are_counted(
     assert p["word_axes"]["normal"]["rms_cm"] == pytest.approx(6.0 / np.sqrt(2), rel=0.02)
     assert p["word_max_err_cm_median"] == pytest.approx(100 * err.max())
     md = writing_profile_markdown(p, "w.pt", 3)
-    assert "| 0-0.5 Hz |" in md and "| word | 500 |" in md
+    assert "| 0-0.5 Hz |" in md and "| word (strokes, pen-up moves) | 500 |" in md
 
 
 def test_ticks_near_a_corner_are_grouped_by_their_arc_distance():

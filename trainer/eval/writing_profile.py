@@ -30,6 +30,7 @@ SPEED_EDGES = (0.2, 0.25)
 """Target speeds (m/s) at which the word's ticks are grouped."""
 AXES = ("normal", "lateral", "vertical")
 PHASES = ("lead_in", "word", "hold")
+PHASE_LABELS = {"lead_in": "lead-in", "word": "word (strokes, pen-up moves)", "hold": "hold"}
 
 
 @dataclass
@@ -219,7 +220,7 @@ def writing_profile_markdown(p: dict, bundle: str, seed: int) -> str:
         "",
         "## By phase",
         "",
-        *_tick_rows([(name.replace("_", "-"), p["phases"][name]) for name in PHASES]),
+        *_tick_rows([(PHASE_LABELS[name], p["phases"][name]) for name in PHASES]),
         "",
         "## The word, by arc-length distance from the nearest corner (a turn over 45 degrees)",
         "",
@@ -236,8 +237,8 @@ def writing_profile_markdown(p: dict, bundle: str, seed: int) -> str:
         *(f"| {a} | {_fmt(axes[a]['mean_cm'], '+.2f')} | {_fmt(axes[a]['rms_cm'])} |" for a in AXES),
         "",
         f"Per word: the mean offset's length {_fmt(p['word_offset_cm_median'])} cm and the RMS swing about it",
-        f"{_fmt(p['word_swing_cm_median'])} cm (medians of words); the word's largest error "
-        f"{_fmt(p['word_max_err_cm_median'])} cm (median).",
+        f"{_fmt(p['word_swing_cm_median'])} cm (medians of words); the largest error over the strokes and pen-up",
+        f"moves {_fmt(p['word_max_err_cm_median'])} cm (median of words).",
         "",
         f"## How slowly the word's offset varies (share of its variance per band, {p['word_spectrum']['words']} words)",
         "",
