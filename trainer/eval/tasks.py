@@ -98,8 +98,8 @@ def run_task_batch(
         obs = env.restart()
         targets = env.task.target.cpu().numpy().copy() if row.task == "reach" else [None] * num_envs
         lead_in = [None] * num_envs
-        if row.task == "writing":  # ticks k = 0, 1, ... lie at (k + 1) dt: those up to the word's start are lead-in
-            lead_in = torch.floor(env.task.lead_in_s() / env.dt + 1e-6).long().tolist()
+        if row.task == "writing":
+            lead_in = env.task.lead_in_ticks(env.dt).tolist()
         rec = FirstEpisodeRecorder(num_envs)
         if probe is not None:
             probe.start(env)

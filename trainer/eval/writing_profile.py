@@ -2,8 +2,8 @@
 
 Plays the writing row's episodes (the same as table 2's for a seed) and records each tick's wrist-to-target
 offset. A word's ticks split into the lead-in (until the target reaches the word's first point), the word and the
-hold (the target at the path's end). Offsets are turned into the torso's frame at the episode's start, whose x
-axis points at the board: x is the board's normal, y lateral, z vertical.
+hold (the target at the path's end). Offsets are turned into the board's frame (the torso's heading when the word
+was laid out): x is the board's normal, y lateral, z vertical.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ from trainer.eval.recorder import FirstEpisodeRecorder
 from trainer.eval.tables import TASK_ROWS
 from trainer.eval.task_metrics import WRITING_TOLERANCE
 from trainer.eval.tasks import TaskEvalConfig, row_batches, run_task_batch
-from trainer.tasks.base import ANCHOR_ID
 
 CORNER_DEG = 45.0
 """A path vertex where the path turns by more than this is a corner."""
@@ -38,7 +37,7 @@ class WritingTrace:
     """One word's first episode."""
 
     offset: np.ndarray
-    """(T, 3) wrist minus target per tick, in the torso's start frame (m)."""
+    """(T, 3) wrist minus target per tick, in the board's frame (m)."""
     arc: np.ndarray
     """(T,) the target's arc-length position along the path per tick (m)."""
     corners: np.ndarray
@@ -80,9 +79,8 @@ class WritingProbe:
         self.dt = env.dt
         self.points, self.arc = task.points.cpu().numpy().copy(), task.arc.cpu().numpy().copy()
         self.path_end, self.speed = task.path_end.cpu().numpy().copy(), task.speed.cpu().numpy().copy()
-        self.lead_in = np.floor(task.lead_in_s().cpu().numpy() / env.dt + 1e-6).astype(int)
-        q = env.state.body_quat_w[:, ANCHOR_ID].cpu().numpy()
-        self.yaw = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+        self.lead_in = task.lead_in_ticks(env.dt).cpu().numpy()
+        self.yaw = task.board_yaw.copy()
 
     def tick(self, env) -> dict[str, np.ndarray]:
         return {"offset": env.task.wrist_offset.cpu().numpy()}

@@ -56,6 +56,8 @@ class WritingTask(Task):
         self.max_err = torch.zeros(n, device=self.device)
         self.wrist_offset = torch.zeros(n, 3, device=self.device)
         """(N, 3) the wrist's offset from its target at the last step (world frame, m)."""
+        self.board_yaw = np.zeros(n)
+        """(N,) heading of the torso when the word was laid out: the board faces it (rad)."""
         self.words: list[str] = [""] * n
 
     def _sample_path(self, wrist: np.ndarray, torso: np.ndarray, yaw: float) -> tuple[str, np.ndarray]:
@@ -81,6 +83,7 @@ class WritingTask(Task):
         q = state.body_quat_w[:, ANCHOR_ID].cpu().numpy()
         yaw = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
         for k, i in enumerate(ids.tolist()):
+            self.board_yaw[i] = yaw[k]
             word, path = self._sample_path(wrist[k], torso[k], float(yaw[k]))
             self.words[i] = word
             pts = torch.as_tensor(path, dtype=torch.float32, device=self.device)
@@ -111,6 +114,10 @@ class WritingTask(Task):
     def lead_in_s(self) -> torch.Tensor:
         """(N,) when each env's target reaches its word's first point (s after the episode's start)."""
         return (self.points[:, 1] - self.points[:, 0]).norm(dim=-1) / self.speed
+
+    def lead_in_ticks(self, dt: float) -> torch.Tensor:
+        """(N,) ticks of each env's lead-in: ticks k = 0, 1, ... lie at (k + 1) dt, those up to the word's start."""
+        return torch.floor(self.lead_in_s() / dt + 1e-6).long()
 
     def targets(self, times):
         out = torch.full((self.n, 5) + times.shape[1:] + (3,), math.nan, device=self.device)
