@@ -228,7 +228,7 @@ def writing_profile_markdown(p: dict, bundle: str, seed: int) -> str:
         "",
         *_tick_rows([(d["band"], d) for d in p["word_by_speed"]]),
         "",
-        "## The word's offset (wrist minus target) by axis, in the torso's start frame",
+        "## The word's offset (wrist minus target) by axis, in the board's frame",
         "",
         "| axis | mean cm | RMS cm |",
         "|---|---|---|",
