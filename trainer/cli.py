@@ -121,6 +121,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
             env=dataclasses.replace(cfg.env, domain_rand=dataclasses.replace(cfg.env.domain_rand, enabled=False))
         )
     overrides = {
+        "stage3_lr": getattr(args, "lr", None),
         "stage3_lr_schedule": getattr(args, "lr_schedule", None),
         "stage3_critic_lr": getattr(args, "critic_lr", None),
         "stage3_prior_kl": getattr(args, "prior_kl", None),
@@ -137,6 +138,8 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         if warmup < 0:
             raise ValueError("--critic-warmup must be at least 0")
         overrides["stage3_critic_warmup" if stage == "stage3" else "teacher_init_critic_warmup"] = warmup
+    if overrides["stage3_lr"] is not None and not overrides["stage3_lr"] > 0:
+        raise ValueError("--lr must be positive")
     if (overrides["stage3_lr_ramp"] or 0) < 0:
         raise ValueError("--lr-ramp must be at least 0")
     if (overrides["stage3_moment_warmup"] or 0) < 0:
@@ -311,6 +314,9 @@ class Stage3Args(WarmStartArgs):
     """Run folder (status.json, checkpoints/, events/, final.pt)."""
     kp5: Path = Path("runs/kp5/final.pt")
     """The stage-2 KP5 bundle."""
+    lr: float | None = None
+    """Learning rate of the corrector (default: the preset's, 1e-4 in cpu): the adaptive rule's start, or the fixed
+    schedule's rate after the ramp, which a resumed run takes from this option, not from its checkpoint."""
     lr_schedule: Literal["adaptive", "fixed"] | None = None
     """PPO learning-rate schedule (default: the preset's: fixed in cpu, KL-adaptive in paper)."""
     critic_lr: float | None = None

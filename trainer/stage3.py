@@ -114,6 +114,8 @@ class Stage3(Stage):
         elif 0 <= since_warmup <= ramp and (ramp > 0 or cfg.stage3_moment_warmup):
             # the ramp's last step (or, without one, the first after the moment warm-up) hands the full rate on
             self._set_actor_lr(cfg.stage3_lr * min(1.0, (since_warmup + 1) / max(ramp, 1)))
+        elif since_warmup >= 0 and cfg.stage3_lr_schedule == "fixed":
+            self._set_actor_lr(cfg.stage3_lr)  # the configured rate, also where a resumed optimizer had another
         self.alg.train_mode()
         t0 = time.time()
         successes = self.collect()

@@ -79,3 +79,21 @@ def test_the_moment_warm_up_needs_a_critic_rate_of_its_own():
     assert resolve_config(Stage3Args(preset="cpu", moment_warmup=40), "stage3").stage3_moment_warmup == 40
     with pytest.raises(ValueError, match="moment-warmup"):
         resolve_config(Stage3Args(moment_warmup=-1), "stage3")
+
+
+def test_a_resumed_run_takes_the_rate_it_is_given():
+    stage = _stage(stage3_lr_schedule="fixed", stage3_critic_lr=2e-3)
+    for _ in range(3):
+        stage.iterate()
+    checkpoint = stage.checkpoint()
+    stage.close()
+    resumed = _stage(stage3_lr=2.5e-4, stage3_lr_schedule="fixed", stage3_critic_lr=2e-3)
+    resumed.restore(checkpoint)
+    assert resumed.alg.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)  # the checkpoint's rate
+    assert resumed.iterate()["policy/lr"] == pytest.approx(2.5e-4)
+    assert resumed.alg.optimizer.param_groups[1]["lr"] == 2e-3
+    resumed.close()
+    assert resolve_config(Stage3Args(preset="cpu"), "stage3").stage3_lr == 1e-4
+    assert resolve_config(Stage3Args(preset="cpu", lr=1e-5), "stage3").stage3_lr == 1e-5
+    with pytest.raises(ValueError, match="--lr must be positive"):
+        resolve_config(Stage3Args(lr=0.0), "stage3")
