@@ -109,10 +109,15 @@ def quat_error_angle(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return quat_to_axis_angle(quat_mul(a, quat_conjugate(b))).norm(dim=-1)
 
 
+def yaw_angle(q: torch.Tensor) -> torch.Tensor:
+    """Heading (rad) of ``q``: the rotation about world z of its x axis."""
+    w, x, y, z = q.unbind(-1)
+    return torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
 def yaw_quat(q: torch.Tensor) -> torch.Tensor:
     """The heading-only (rotation about world z) part of ``q``."""
-    w, x, y, z = q.unbind(-1)
-    yaw = torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    yaw = yaw_angle(q)
     zero = torch.zeros_like(yaw)
     return torch.stack([torch.cos(yaw / 2), zero, zero, torch.sin(yaw / 2)], dim=-1)
 

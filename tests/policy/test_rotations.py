@@ -49,6 +49,9 @@ def test_yaw_and_slerp():
     yaw = torch.tensor([0.3, -2.0, 3.0], dtype=torch.float64)
     qz = R.quat_from_axis_angle(torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64).expand(3, 3), yaw)
     torch.testing.assert_close(R.yaw_quat(qz), qz)
+    # a pitched body keeps its heading: the yaw of its x axis, not the pitch
+    pitch = R.quat_from_axis_angle(torch.tensor([0.0, 1.0, 0.0], dtype=torch.float64).expand(3, 3), yaw / 4)
+    torch.testing.assert_close(R.yaw_angle(R.quat_mul(qz, pitch)), yaw)
     a, b = torch.as_tensor(_quats(5, 4)), torch.as_tensor(_quats(5, 5))
     t = torch.full((5,), 0.3, dtype=torch.float64)
     np.testing.assert_allclose(R.quat_slerp(a, b, t).numpy(), Q.slerp(a.numpy(), b.numpy(), t.numpy()), atol=1e-9)

@@ -13,6 +13,7 @@ import math
 import numpy as np
 import torch
 
+from anybody_studio.policy.rotations import yaw_angle
 from anybody_studio.robot import facts as F
 from anybody_studio.sim.state import RobotState
 from trainer.tasks.base import ANCHOR_ID, Task
@@ -80,8 +81,7 @@ class WritingTask(Task):
     def reset(self, ids, state: RobotState):
         wrist = state.body_pos_w[:, RIGHT_WRIST].cpu().numpy()
         torso = state.body_pos_w[:, ANCHOR_ID].cpu().numpy()
-        q = state.body_quat_w[:, ANCHOR_ID].cpu().numpy()
-        yaw = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+        yaw = yaw_angle(state.body_quat_w[:, ANCHOR_ID]).cpu().numpy()
         for k, i in enumerate(ids.tolist()):
             self.board_yaw[i] = yaw[k]
             word, path = self._sample_path(wrist[k], torso[k], float(yaw[k]))
