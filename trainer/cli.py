@@ -129,6 +129,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_end_on_success": getattr(args, "end_on_success", None),
         "stage3_lr_ramp": getattr(args, "lr_ramp", None),
         "stage3_moment_warmup": getattr(args, "moment_warmup", None),
+        "stage3_critic_refit": getattr(args, "critic_refit", None),
         "teacher_residual_l2": getattr(args, "residual_l2", None),
         "teacher_residual_joints": getattr(args, "residual_joints", None),
         "teacher_residual_steady": getattr(args, "residual_steady", None) or None,
@@ -144,6 +145,9 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         raise ValueError("--lr-ramp must be at least 0")
     if (overrides["stage3_moment_warmup"] or 0) < 0:
         raise ValueError("--moment-warmup must be at least 0")
+    refit = overrides["stage3_critic_refit"]
+    if refit is not None and (min(refit) < 0 or (refit[0] > 0) != (refit[1] > 0)):
+        raise ValueError("--critic-refit EVERY LENGTH: both positive (or both 0 for off)")
     if (overrides["teacher_residual_l2"] or 0.0) < 0:
         raise ValueError("--residual-l2 must be at least 0")
     if overrides["teacher_residual_joints"] is not None:
@@ -330,6 +334,9 @@ class Stage3Args(WarmStartArgs):
     critic_warmup: int | None = None
     """Iterations with the corrector frozen while the fresh critic learns (default: the preset's, at most half the
     run)."""
+    critic_refit: tuple[int, int] | None = None
+    """EVERY LENGTH: after the critic warm-up, freeze the corrector again for LENGTH iterations after each EVERY
+    live ones, so the critic re-fits the policy the actor moved to (default: the preset's, off)."""
     lr_ramp: int | None = None
     """Iterations after the critic warm-up over which the corrector's learning rate rises linearly to its full
     value (default: the preset's; 0 is off, as in the paper). For warm starts, whose Adam state is fresh."""

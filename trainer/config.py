@@ -228,6 +228,9 @@ class TrainConfig:
     """Stage 3: entropy bonus."""
     stage3_critic_warmup: int = 100
     """Stage 3: iterations with the actor frozen while the critic warms up."""
+    stage3_critic_refit: tuple[int, int] = (0, 0)
+    """Stage 3: (every, length): after the critic warm-up, each ``every`` live iterations are followed by ``length``
+    with the actor frozen again while the critic re-fits the policy it has moved to ((0, 0): off, as in the paper)."""
     stage3_lr_ramp: int = 0
     """Stage 3: iterations after the critic warm-up over which the corrector's learning rate rises linearly to
     stage3_lr (0: off, as in the paper). A warm-started corrector meets a fresh Adam state, whose first steps are

@@ -104,9 +104,9 @@ class Stage3(Stage):
 
     def iterate(self) -> dict[str, float]:
         cfg = self.cfg
-        warmup = self.iteration < cfg.stage3_critic_warmup
+        warmup = self.actor_frozen(self.iteration)
         since_warmup, ramp = self.iteration - cfg.stage3_critic_warmup, cfg.stage3_lr_ramp
-        moments = warmup and -since_warmup <= cfg.stage3_moment_warmup  # gradients reach Adam, not the weights
+        moments = -cfg.stage3_moment_warmup <= since_warmup < 0  # gradients reach Adam, not the weights
         self.corrector.requires_grad_(not warmup or moments)
         self.alg.schedule = "fixed" if warmup or 0 <= since_warmup < ramp else cfg.stage3_lr_schedule
         if moments:
@@ -139,6 +139,12 @@ class Stage3(Stage):
         out["stage3/critic_warmup"] = float(warmup)
         out["stage3/moment_warmup"] = float(moments)
         return out
+
+    def actor_frozen(self, iteration: int) -> bool:
+        """Whether the corrector stays still in this iteration: the critic warm-up, then each re-fit."""
+        since_warmup = iteration - self.cfg.stage3_critic_warmup
+        every, length = self.cfg.stage3_critic_refit
+        return since_warmup < 0 or (every > 0 and since_warmup % (every + length) >= every)
 
     def collect(self) -> list[torch.Tensor]:
         """One rollout into PPO's storage, its returns computed; the success flags of the episodes that ended."""

@@ -97,3 +97,21 @@ def test_a_resumed_run_takes_the_rate_it_is_given():
     assert resolve_config(Stage3Args(preset="cpu", lr=1e-5), "stage3").stage3_lr == 1e-5
     with pytest.raises(ValueError, match="--lr must be positive"):
         resolve_config(Stage3Args(lr=0.0), "stage3")
+
+
+def test_critic_refits_freeze_the_corrector_between_live_phases():
+    stage = _stage(stage3_critic_refit=(2, 1), stage3_lr_schedule="fixed", stage3_critic_lr=2e-3)
+    frozen, moved = [], []
+    for _ in range(8):
+        before, _ = _corrector_state(stage)
+        frozen.append(stage.iterate()["stage3/critic_warmup"] == 1.0)
+        moved.append(not all(torch.equal(a, b) for a, b in zip(before, _corrector_state(stage)[0], strict=True)))
+    # warm-up 2, then 2 live and 1 re-fit, repeated
+    assert frozen == [True, True, False, False, True, False, False, True]
+    assert moved == [not f for f in frozen]
+    stage.close()
+    assert resolve_config(Stage3Args(preset="cpu"), "stage3").stage3_critic_refit == (0, 0)
+    assert resolve_config(Stage3Args(preset="cpu", critic_refit=(100, 50)), "stage3").stage3_critic_refit == (100, 50)
+    for bad in ((100, 0), (0, 50), (-1, 5)):
+        with pytest.raises(ValueError, match="critic-refit"):
+            resolve_config(Stage3Args(critic_refit=bad), "stage3")
