@@ -104,11 +104,11 @@ class Stage3(Stage):
 
     def iterate(self) -> dict[str, float]:
         cfg = self.cfg
-        warmup = self.actor_frozen(self.iteration)
+        frozen = self.actor_frozen(self.iteration)
         since_warmup, ramp = self.iteration - cfg.stage3_critic_warmup, cfg.stage3_lr_ramp
         moments = -cfg.stage3_moment_warmup <= since_warmup < 0  # gradients reach Adam, not the weights
-        self.corrector.requires_grad_(not warmup or moments)
-        self.alg.schedule = "fixed" if warmup or 0 <= since_warmup < ramp else cfg.stage3_lr_schedule
+        self.corrector.requires_grad_(not frozen or moments)
+        self.alg.schedule = "fixed" if frozen or 0 <= since_warmup < ramp else cfg.stage3_lr_schedule
         if moments:
             self.alg.optimizer.param_groups[0]["lr"] = 0.0
         elif 0 <= since_warmup <= ramp and (ramp > 0 or cfg.stage3_moment_warmup):
@@ -136,7 +136,7 @@ class Stage3(Stage):
             }
         )
         out["policy/latent_std"] = float(self.actor.output_std.detach().mean())
-        out["stage3/critic_warmup"] = float(warmup)
+        out["stage3/critic_warmup"] = float(frozen)  # the warm-up and every re-fit
         out["stage3/moment_warmup"] = float(moments)
         return out
 
