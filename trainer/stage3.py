@@ -1,6 +1,7 @@
 """Stage 3: residual latent-space PPO for a task (paper C.3). E_kp and D are frozen; the residual corrector g,
 its latent log-std and an asymmetric value net train. The actor is frozen for the first iterations (critic
-warm-up, with a fixed learning rate so the KL-adaptive schedule does not run away while the policy is still).
+warm-up, with a fixed learning rate so the KL-adaptive schedule does not run away while the policy is still)
+and, with ``stage3_critic_refit``, for periodic critic re-fits after it.
 ``stage3_prior_kl`` adds a pull toward the encoder's own latent to the PPO loss (trainer/prior_penalty.py).
 """
 
