@@ -126,6 +126,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_critic_lr": getattr(args, "critic_lr", None),
         "stage3_prior_kl": getattr(args, "prior_kl", None),
         "stage3_poi_precision": getattr(args, "poi_precision", None),
+        "stage3_poi_vel_precision": getattr(args, "poi_vel_precision", None),
         "stage3_end_on_success": getattr(args, "end_on_success", None),
         "stage3_lr_ramp": getattr(args, "lr_ramp", None),
         "stage3_moment_warmup": getattr(args, "moment_warmup", None),
@@ -157,8 +158,10 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
             joint_selection(overrides["teacher_residual_joints"], F.JOINT_NAMES)
         except ValueError as e:
             raise ValueError(f"--residual-joints: {e}") from None
-    if overrides["stage3_poi_precision"] is not None:
-        overrides["stage3_poi_precision"] = check_kernel("--poi-precision", overrides["stage3_poi_precision"])
+    kernels = {"stage3_poi_precision": "--poi-precision", "stage3_poi_vel_precision": "--poi-vel-precision"}
+    for key, option in kernels.items():
+        if overrides[key] is not None:
+            overrides[key] = check_kernel(option, overrides[key])
     if overrides["teacher_residual_steady"] and not overrides["teacher_residual_l2"]:
         raise ValueError("--residual-steady changes --residual-l2, which is not set")
     if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:
@@ -331,6 +334,9 @@ class Stage3Args(WarmStartArgs):
     poi_precision: tuple[float, float] | None = None
     """WEIGHT SIGMA of an extra fine kernel on the visible keypoints' world position error, e.g. 6 0.05
     (default: the preset's; weight 0 is off, as in the paper)."""
+    poi_vel_precision: tuple[float, float] | None = None
+    """WEIGHT SIGMA of the same kernel on their world velocity error (m/s), e.g. 3 0.2 (default: the preset's;
+    weight 0 is off, as in the paper)."""
     critic_warmup: int | None = None
     """Iterations with the corrector frozen while the fresh critic learns (default: the preset's, at most half the
     run)."""

@@ -221,6 +221,10 @@ class TrainConfig:
     """Stage 3: (weight, sigma) of an extra fine kernel w * exp(-e^2 / sigma^2) on the visible keypoints' world
     position error, beside the task's own terms (weight 0: off, as in the paper, whose kernels are 0.3-0.4 m wide
     and so barely tell 5 cm from 2 cm)."""
+    stage3_poi_vel_precision: tuple[float, float] = (0.0, 0.2)
+    """Stage 3: (weight, sigma) of the same extra kernel on the visible keypoints' world velocity error (m/s),
+    beside the task's own velocity term, whose 1 m/s width barely tells a lagging wrist from a following one
+    (weight 0: off, as in the paper)."""
     stage3_end_on_success: bool = True
     """Stage 3: end a reach episode at the training success (100 steps within 8 cm, as in the paper); False runs
     it to its time limit, as table 2 scores it (the hold at the end, 2 cm). Writing always ends with its word."""

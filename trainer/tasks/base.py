@@ -79,12 +79,22 @@ class Task(abc.ABC):
         """Obstacle boxes (centres (N,5,3) world, half-extents (N,5,3), valid (N,5)) or None."""
         return None
 
+    def _visible_mean(self, err: torch.Tensor) -> torch.Tensor:
+        """(N,) the mean over the pinned mask's visible keypoints of a per-keypoint error (N, 5)."""
+        vis = torch.tensor(FIXED_MASK_MODES[self.mask_mode], device=self.device)
+        return err[:, vis].mean(-1)
+
     def poi_error(self, state: RobotState) -> torch.Tensor:
         """(N,) world-frame position error of the visible keypoints now (m), averaged over them."""
         target = self.targets(self.t[:, None])[:, :, 0]
-        vis = torch.tensor(FIXED_MASK_MODES[self.mask_mode], device=self.device)
-        err = (state.body_pos_w[:, KP5_IDS] - target).norm(dim=-1)[:, vis]
-        return err.mean(-1)
+        return self._visible_mean((state.body_pos_w[:, KP5_IDS] - target).norm(dim=-1))
+
+    def poi_vel_error(self, state: RobotState, dt: float) -> torch.Tensor:
+        """(N,) world-frame velocity error of the visible keypoints now (m/s), averaged over them: each body's
+        linear velocity against its target's forward difference over ``dt``, as the tasks' velocity terms."""
+        target = self.targets(self.t[:, None] + torch.tensor([0.0, dt], device=self.device))
+        vel = (target[:, :, 1] - target[:, :, 0]) / dt
+        return self._visible_mean((state.body_lin_vel_w[:, KP5_IDS] - vel).norm(dim=-1))
 
     def metrics(self) -> dict[str, float]:
         return {}
@@ -102,11 +112,14 @@ class KeypointTaskEnv(VecEnv):
         device: str = "cpu",
         stagger_first_episodes: bool = False,
         poi_precision: tuple[float, float] = (0.0, 0.05),
+        poi_vel_precision: tuple[float, float] = (0.0, 0.2),
     ):
         """``stagger_first_episodes``: the first episodes time out (bootstrapped) after a random share of the
         limit, so the envs do not stay in lock-step (for training; evaluation runs every episode in full).
-        ``poi_precision``: (weight, sigma) of the extra fine POI kernel ``poi_precise`` (weight 0: none)."""
+        ``poi_precision``: (weight, sigma) of the extra fine POI kernel ``poi_precise`` (weight 0: none);
+        ``poi_vel_precision``: the same on the POI velocity error, ``poi_vel_precise``."""
         self.poi_precision = check_kernel("poi_precision", poi_precision)
+        self.poi_vel_precision = check_kernel("poi_vel_precision", poi_vel_precision)
         self.cfg, self.task, self.decoder = cfg, task, decoder
         self.num_envs = cfg.num_envs
         self.num_actions = decoder.net[0].in_features - L.PROPRIO_DIM
@@ -182,6 +195,9 @@ class KeypointTaskEnv(VecEnv):
         weight, sigma = self.poi_precision
         if weight > 0:
             terms["poi_precise"] = weight * kernel(poi_err.square(), sigma)
+        weight, sigma = self.poi_vel_precision
+        if weight > 0:
+            terms["poi_vel_precise"] = weight * kernel(self.task.poi_vel_error(state, self.dt).square(), sigma)
         costs = penalty_costs(
             self.backend.contact_forces().float(), action, self.last_action, state.joint_pos,
             self.backend.joint_acc().float(), self.backend.joint_torques().float(), self.rewards_cfg.soft_limit_factor,
