@@ -46,6 +46,8 @@ class Task(abc.ABC):
     def setup(self, num_envs: int, device, generator: torch.Generator) -> None:
         self.n, self.device, self.g = num_envs, torch.device(device), generator
         self.t = torch.zeros(num_envs, device=self.device)
+        self.visible = torch.tensor(FIXED_MASK_MODES[self.mask_mode], device=self.device)
+        """(5,) the pinned mask's visible keypoints."""
 
     @abc.abstractmethod
     def reset(self, ids: torch.Tensor, state: RobotState) -> None:
@@ -81,8 +83,7 @@ class Task(abc.ABC):
 
     def _visible_mean(self, err: torch.Tensor) -> torch.Tensor:
         """(N,) the mean over the pinned mask's visible keypoints of a per-keypoint error (N, 5)."""
-        vis = torch.tensor(FIXED_MASK_MODES[self.mask_mode], device=self.device)
-        return err[:, vis].mean(-1)
+        return err[:, self.visible].mean(-1)
 
     def poi_error(self, state: RobotState) -> torch.Tensor:
         """(N,) world-frame position error of the visible keypoints now (m), averaged over them."""
