@@ -135,7 +135,6 @@ class KeypointTaskEnv(VecEnv):
         self.default_joint_pos = self.randomizer.default_joint_pos(n).to(self.device)
         self.builder.set_default_joint_pos(self.default_joint_pos)
         self.action_scale = torch.as_tensor(F.ACTION_SCALE, dtype=torch.float32, device=self.device)
-        self.kp_visible = torch.tensor(FIXED_MASK_MODES[task.mask_mode], device=self.device).expand(n, 5).clone()
         self._offsets = torch.as_tensor(L.kp_offsets_s(), dtype=torch.float32, device=self.device)
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
         self.last_action = torch.zeros(n, F.NUM_JOINTS, device=self.device)
@@ -144,6 +143,7 @@ class KeypointTaskEnv(VecEnv):
         self._start_offset = torch.zeros(n, dtype=torch.long, device=self.device)
         """Where each env's episode clock started (non-zero only for staggered first episodes)."""
         task.setup(n, self.device, self.generator)
+        self.kp_visible = task.visible.expand(n, 5).clone()
         self._reset_envs(torch.arange(n, device=self.device))
         if stagger_first_episodes:
             self.episode_length_buf = torch.randint(
