@@ -127,6 +127,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_prior_kl": getattr(args, "prior_kl", None),
         "stage3_poi_precision": getattr(args, "poi_precision", None),
         "stage3_poi_vel_precision": getattr(args, "poi_vel_precision", None),
+        "stage3_poi_tail": getattr(args, "poi_tail", None),
         "stage3_end_on_success": getattr(args, "end_on_success", None),
         "stage3_lr_ramp": getattr(args, "lr_ramp", None),
         "stage3_moment_warmup": getattr(args, "moment_warmup", None),
@@ -162,6 +163,8 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
     for key, option in kernels.items():
         if overrides[key] is not None:
             overrides[key] = check_kernel(option, overrides[key])
+    if overrides["stage3_poi_tail"] is not None:
+        overrides["stage3_poi_tail"] = check_kernel("--poi-tail", overrides["stage3_poi_tail"], "threshold")
     if overrides["teacher_residual_steady"] and not overrides["teacher_residual_l2"]:
         raise ValueError("--residual-steady changes --residual-l2, which is not set")
     if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:
@@ -337,6 +340,9 @@ class Stage3Args(WarmStartArgs):
     poi_vel_precision: tuple[float, float] | None = None
     """WEIGHT SIGMA of the same kernel on their world velocity error (m/s), e.g. 3 0.2 (default: the preset's;
     weight 0 is off, as in the paper)."""
+    poi_tail: tuple[float, float] | None = None
+    """WEIGHT THRESHOLD of a penalty WEIGHT x max(0, e - THRESHOLD) on that position error (m), e.g. 200 0.035: the
+    ticks near a 5 cm tolerance (default: the preset's; weight 0 is off, as in the paper)."""
     critic_warmup: int | None = None
     """Iterations with the corrector frozen while the fresh critic learns (default: the preset's, at most half the
     run)."""

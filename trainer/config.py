@@ -6,12 +6,13 @@ import dataclasses
 from dataclasses import dataclass, field
 
 
-def check_kernel(option: str, kernel: tuple[float, float]) -> tuple[float, float]:
-    """A (weight, sigma) tracking kernel ``w * exp(-e^2 / sigma^2)``: the weight at least 0, sigma positive."""
-    weight, sigma = kernel
-    if weight < 0 or sigma <= 0:
-        raise ValueError(f"{option} needs a weight of at least 0 and a positive sigma, got {tuple(kernel)}")
-    return (float(weight), float(sigma))
+def check_kernel(option: str, kernel: tuple[float, float], scale: str = "sigma") -> tuple[float, float]:
+    """A (weight, scale) reward term, e.g. a tracking kernel ``w * exp(-e^2 / sigma^2)``: the weight at least 0,
+    the scale (``sigma``, or a penalty's ``threshold``) positive."""
+    weight, width = kernel
+    if weight < 0 or width <= 0:
+        raise ValueError(f"{option} needs a weight of at least 0 and a positive {scale}, got {tuple(kernel)}")
+    return (float(weight), float(width))
 
 
 @dataclass(frozen=True)
@@ -224,6 +225,10 @@ class TrainConfig:
     stage3_poi_vel_precision: tuple[float, float] = (0.0, 0.2)
     """Stage 3: (weight, sigma) of the same extra kernel on the visible keypoints' world velocity error (m/s),
     beside the task's own velocity term, whose 1 m/s width barely tells a lagging wrist from a following one
+    (weight 0: off, as in the paper)."""
+    stage3_poi_tail: tuple[float, float] = (0.0, 0.04)
+    """Stage 3: (weight, threshold) of a penalty -w * max(0, e - threshold) on the visible keypoints' world position
+    error e (m): the ticks a "within 5 cm throughout" success fails on, which the kernels barely single out
     (weight 0: off, as in the paper)."""
     stage3_end_on_success: bool = True
     """Stage 3: end a reach episode at the training success (100 steps within 8 cm, as in the paper); False runs

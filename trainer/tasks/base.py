@@ -114,13 +114,16 @@ class KeypointTaskEnv(VecEnv):
         stagger_first_episodes: bool = False,
         poi_precision: tuple[float, float] = (0.0, 0.05),
         poi_vel_precision: tuple[float, float] = (0.0, 0.2),
+        poi_tail: tuple[float, float] = (0.0, 0.04),
     ):
         """``stagger_first_episodes``: the first episodes time out (bootstrapped) after a random share of the
         limit, so the envs do not stay in lock-step (for training; evaluation runs every episode in full).
         ``poi_precision``: (weight, sigma) of the extra fine POI kernel ``poi_precise`` (weight 0: none);
-        ``poi_vel_precision``: the same on the POI velocity error, ``poi_vel_precise``."""
+        ``poi_vel_precision``: the same on the POI velocity error, ``poi_vel_precise``;
+        ``poi_tail``: (weight, threshold) of the penalty ``poi_tail`` = -weight * max(0, POI error - threshold)."""
         self.poi_precision = check_kernel("poi_precision", poi_precision)
         self.poi_vel_precision = check_kernel("poi_vel_precision", poi_vel_precision)
+        self.poi_tail = check_kernel("poi_tail", poi_tail, "threshold")
         self.cfg, self.task, self.decoder = cfg, task, decoder
         self.num_envs = cfg.num_envs
         self.num_actions = decoder.net[0].in_features - L.PROPRIO_DIM
@@ -199,6 +202,9 @@ class KeypointTaskEnv(VecEnv):
         weight, sigma = self.poi_vel_precision
         if weight > 0:
             terms["poi_vel_precise"] = weight * kernel(self.task.poi_vel_error(state, self.dt).square(), sigma)
+        weight, threshold = self.poi_tail
+        if weight > 0:
+            terms["poi_tail"] = -weight * (poi_err - threshold).clamp_min(0.0)
         costs = penalty_costs(
             self.backend.contact_forces().float(), action, self.last_action, state.joint_pos,
             self.backend.joint_acc().float(), self.backend.joint_torques().float(), self.rewards_cfg.soft_limit_factor,
