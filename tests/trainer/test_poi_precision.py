@@ -3,32 +3,19 @@
 import pytest
 import torch
 
-from anybody_studio.policy.bundle import make_untrained_bundle
 from anybody_studio.robot import facts as F
 from trainer.cli import Stage3Args, resolve_config
-from trainer.config import train_config
-from trainer.tasks import make_task
-from trainer.tasks.base import KeypointTaskEnv
 
-WRIST = F.body_index(F.KEYPOINT_BODIES["right_wrist"])
+from .reach_probe import reach_env, step_with_target_offset
 
 
 def _reach_env(poi_precision=(0.0, 0.05)):
-    kp5 = make_untrained_bundle("tiny", "kp5", seed=1)
-    return KeypointTaskEnv(train_config("tiny").env, make_task("reach"), kp5.build("decoder"), seed=0,
-                           poi_precision=poi_precision)  # fmt: skip
-
-
-def _step_with_target_offset(env, offset_m: float):
-    """One step with every reach target ``offset_m`` above the wrist's position now."""
-    env.task.target[:] = env.state.body_pos_w[:, WRIST] + torch.tensor([0.0, 0.0, offset_m])
-    _, reward, _, extras = env.step(torch.zeros(env.num_envs, env.num_actions))
-    return reward, extras
+    return reach_env(poi_precision=poi_precision)
 
 
 def test_the_paper_terms_alone_by_default():
     env = _reach_env()
-    _, extras = _step_with_target_offset(env, 0.0)
+    _, extras = step_with_target_offset(env, 0.0)
     assert "reward/poi_precise" not in extras["log"] and "reward/poi_pos" in extras["log"]
     env.close()
 
@@ -36,12 +23,12 @@ def test_the_paper_terms_alone_by_default():
 def test_the_fine_kernel_rewards_closeness_on_its_own_scale():
     weight, sigma = 6.0, 0.05
     env = _reach_env((weight, sigma))
-    _, near = _step_with_target_offset(env, 0.0)
+    _, near = step_with_target_offset(env, 0.0)
     err = near["tracking_error"]["poi_pos"]
     expected = (weight * torch.exp(-err.square() / sigma**2)).mean()
     assert float(near["log"]["reward/poi_precise"]) == pytest.approx(float(expected), rel=1e-5)
     assert float(near["log"]["reward/poi_precise"]) > 0.5 * weight  # on the target, a step later: most of it
-    _, far = _step_with_target_offset(env, 0.25)
+    _, far = step_with_target_offset(env, 0.25)
     assert float(far["log"]["reward/poi_precise"]) < 0.01 * weight  # 25 cm off: nothing, unlike the 0.4 m kernel
     assert float(far["log"]["reward/poi_pos"]) > 0.5 * 12.0
     env.close()
@@ -51,7 +38,7 @@ def test_the_fine_kernel_is_part_of_the_reward():
     rewards = []
     for precision in ((0.0, 0.05), (6.0, 0.05)):
         env = _reach_env(precision)
-        reward, extras = _step_with_target_offset(env, 0.0)
+        reward, extras = step_with_target_offset(env, 0.0)
         rewards.append((reward, extras["log"].get("reward/poi_precise", 0.0)))
         env.close()
     (plain, _), (fine, term) = rewards

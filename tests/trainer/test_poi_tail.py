@@ -1,34 +1,20 @@
 """Stage 3's optional tail penalty (``--poi-tail WEIGHT THRESHOLD``): off by default, -w * max(0, e - t) when on."""
 
 import pytest
-import torch
 
-from anybody_studio.policy.bundle import make_untrained_bundle
 from anybody_studio.robot import facts as F
 from trainer.cli import Stage3Args, resolve_config
-from trainer.config import train_config
-from trainer.tasks import make_task
-from trainer.tasks.base import KeypointTaskEnv
 
-WRIST = F.body_index(F.KEYPOINT_BODIES["right_wrist"])
+from .reach_probe import reach_env, step_with_target_offset
 
 
 def _reach_env(poi_tail=(0.0, 0.04)):
-    kp5 = make_untrained_bundle("tiny", "kp5", seed=1)
-    return KeypointTaskEnv(train_config("tiny").env, make_task("reach"), kp5.build("decoder"), seed=0,
-                           poi_tail=poi_tail)  # fmt: skip
-
-
-def _step_with_target_offset(env, offset_m: float):
-    """One step with every reach target ``offset_m`` above the wrist's position now."""
-    env.task.target[:] = env.state.body_pos_w[:, WRIST] + torch.tensor([0.0, 0.0, offset_m])
-    _, reward, _, extras = env.step(torch.zeros(env.num_envs, env.num_actions))
-    return reward, extras
+    return reach_env(poi_tail=poi_tail)
 
 
 def test_no_tail_penalty_by_default():
     env = _reach_env()
-    _, extras = _step_with_target_offset(env, 0.2)
+    _, extras = step_with_target_offset(env, 0.2)
     assert "reward/poi_tail" not in extras["log"]
     env.close()
 
@@ -36,14 +22,14 @@ def test_no_tail_penalty_by_default():
 def test_the_penalty_grows_with_the_error_beyond_the_threshold_only():
     weight, threshold = 200.0, 0.04
     env = _reach_env((weight, threshold))
-    _, near = _step_with_target_offset(env, 0.0)
+    _, near = step_with_target_offset(env, 0.0)
     assert float(near["log"]["reward/poi_tail"]) == 0.0  # a step after starting on the target: under 4 cm
-    _, far = _step_with_target_offset(env, 0.2)
+    _, far = step_with_target_offset(env, 0.2)
     err = far["tracking_error"]["poi_pos"]
     assert float(err.min()) > threshold
     expected = -(weight * (err - threshold)).mean()
     assert float(far["log"]["reward/poi_tail"]) == pytest.approx(float(expected), rel=1e-5)
-    _, farther = _step_with_target_offset(env, 0.3)
+    _, farther = step_with_target_offset(env, 0.3)
     assert float(farther["log"]["reward/poi_tail"]) < float(far["log"]["reward/poi_tail"]) - 0.05 * weight
     env.close()
 
@@ -52,7 +38,7 @@ def test_the_penalty_is_part_of_the_reward():
     rewards = []
     for tail in ((0.0, 0.04), (200.0, 0.04)):
         env = _reach_env(tail)
-        reward, extras = _step_with_target_offset(env, 0.2)
+        reward, extras = step_with_target_offset(env, 0.2)
         rewards.append((reward, extras["log"].get("reward/poi_tail", 0.0)))
         env.close()
     (plain, _), (tailed, term) = rewards
