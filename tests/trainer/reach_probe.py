@@ -22,3 +22,16 @@ def step_with_target_offset(env: KeypointTaskEnv, offset_m: float):
     env.task.target[:] = env.state.body_pos_w[:, WRIST] + torch.tensor([0.0, 0.0, offset_m])
     _, reward, _, extras = env.step(torch.zeros(env.num_envs, env.num_actions))
     return reward, extras
+
+
+def reward_with_and_without(option: str, off, on, term: str, offset_m: float) -> tuple[float, float]:
+    """(mean reward with ``option=on`` minus with ``option=off``, the logged ``term`` with it) after one step
+    at ``offset_m`` from the target, each in a fresh env."""
+    rewards = []
+    for value in (off, on):
+        env = reach_env(**{option: value})
+        reward, extras = step_with_target_offset(env, offset_m)
+        rewards.append((reward, float(extras["log"].get(f"reward/{term}", 0.0))))
+        env.close()
+    (plain, _), (with_term, logged) = rewards
+    return float((with_term - plain).mean()), logged

@@ -6,7 +6,7 @@ import torch
 from anybody_studio.robot import facts as F
 from trainer.cli import Stage3Args, resolve_config
 
-from .reach_probe import reach_env, step_with_target_offset
+from .reach_probe import reach_env, reward_with_and_without, step_with_target_offset
 
 
 def _reach_env(poi_precision=(0.0, 0.05)):
@@ -35,14 +35,9 @@ def test_the_fine_kernel_rewards_closeness_on_its_own_scale():
 
 
 def test_the_fine_kernel_is_part_of_the_reward():
-    rewards = []
-    for precision in ((0.0, 0.05), (6.0, 0.05)):
-        env = _reach_env(precision)
-        reward, extras = step_with_target_offset(env, 0.0)
-        rewards.append((reward, extras["log"].get("reward/poi_precise", 0.0)))
-        env.close()
-    (plain, _), (fine, term) = rewards
-    assert float((fine - plain).mean()) == pytest.approx(F.CONTROL_DT * float(term), rel=1e-4)
+    gain, term = reward_with_and_without("poi_precision", (0.0, 0.05), (6.0, 0.05), "poi_precise", 0.0)
+    assert term > 0
+    assert gain == pytest.approx(F.CONTROL_DT * term, rel=1e-4)
 
 
 @pytest.mark.parametrize("bad", [(-1.0, 0.05), (1.0, 0.0), (1.0, -0.1)])

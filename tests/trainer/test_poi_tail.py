@@ -5,7 +5,7 @@ import pytest
 from anybody_studio.robot import facts as F
 from trainer.cli import Stage3Args, resolve_config
 
-from .reach_probe import reach_env, step_with_target_offset
+from .reach_probe import reach_env, reward_with_and_without, step_with_target_offset
 
 
 def _reach_env(poi_tail=(0.0, 0.04)):
@@ -35,15 +35,9 @@ def test_the_penalty_grows_with_the_error_beyond_the_threshold_only():
 
 
 def test_the_penalty_is_part_of_the_reward():
-    rewards = []
-    for tail in ((0.0, 0.04), (200.0, 0.04)):
-        env = _reach_env(tail)
-        reward, extras = step_with_target_offset(env, 0.2)
-        rewards.append((reward, extras["log"].get("reward/poi_tail", 0.0)))
-        env.close()
-    (plain, _), (tailed, term) = rewards
-    assert float(term) < 0
-    assert float((tailed - plain).mean()) == pytest.approx(F.CONTROL_DT * float(term), rel=1e-4)
+    gain, term = reward_with_and_without("poi_tail", (0.0, 0.04), (200.0, 0.04), "poi_tail", 0.2)
+    assert term < 0
+    assert gain == pytest.approx(F.CONTROL_DT * term, rel=1e-4)
 
 
 @pytest.mark.parametrize("bad", [(-1.0, 0.04), (1.0, 0.0), (1.0, -0.1)])
