@@ -159,12 +159,12 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
             joint_selection(overrides["teacher_residual_joints"], F.JOINT_NAMES)
         except ValueError as e:
             raise ValueError(f"--residual-joints: {e}") from None
-    kernels = {"stage3_poi_precision": "--poi-precision", "stage3_poi_vel_precision": "--poi-vel-precision"}
-    for key, option in kernels.items():
+    extra_terms = {"stage3_poi_precision": ("--poi-precision", "sigma"),
+                   "stage3_poi_vel_precision": ("--poi-vel-precision", "sigma"),
+                   "stage3_poi_tail": ("--poi-tail", "threshold")}  # fmt: skip
+    for key, (option, scale) in extra_terms.items():
         if overrides[key] is not None:
-            overrides[key] = check_kernel(option, overrides[key])
-    if overrides["stage3_poi_tail"] is not None:
-        overrides["stage3_poi_tail"] = check_kernel("--poi-tail", overrides["stage3_poi_tail"], "threshold")
+            overrides[key] = check_kernel(option, overrides[key], scale)
     if overrides["teacher_residual_steady"] and not overrides["teacher_residual_l2"]:
         raise ValueError("--residual-steady changes --residual-l2, which is not set")
     if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:
