@@ -21,7 +21,7 @@ import torch
 import tyro
 
 from anybody_studio.robot import facts as F
-from trainer.config import TrainConfig, check_kernel, train_config
+from trainer.config import TrainConfig, check_reward_term, train_config
 from trainer.corpus import corpus_info, default_motions, load_corpus
 from trainer.distributed import init_distributed
 from trainer.prior_penalty import joint_selection
@@ -104,7 +104,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, entropy_coef=entropy))
     joint = getattr(args, "joint_pos_reward", None)
     if joint is not None:
-        rewards = dataclasses.replace(cfg.env.rewards, joint_pos=check_kernel("--joint-pos-reward", joint))
+        rewards = dataclasses.replace(cfg.env.rewards, joint_pos=check_reward_term("--joint-pos-reward", joint))
         cfg = cfg.replace(env=dataclasses.replace(cfg.env, rewards=rewards))
     hold = getattr(args, "hold_fraction", None)
     if hold is not None:
@@ -164,7 +164,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
                    "stage3_poi_tail": ("--poi-tail", "threshold")}  # fmt: skip
     for key, (option, scale) in extra_terms.items():
         if overrides[key] is not None:
-            overrides[key] = check_kernel(option, overrides[key], scale)
+            overrides[key] = check_reward_term(option, overrides[key], scale)
     if overrides["teacher_residual_steady"] and not overrides["teacher_residual_l2"]:
         raise ValueError("--residual-steady changes --residual-l2, which is not set")
     if overrides["stage3_lr_schedule"] == "adaptive" and overrides["stage3_critic_lr"] is None:

@@ -6,12 +6,12 @@ import dataclasses
 from dataclasses import dataclass, field
 
 
-def check_kernel(option: str, kernel: tuple[float, float], scale: str = "sigma") -> tuple[float, float]:
+def check_reward_term(option: str, term: tuple[float, float], scale: str = "sigma") -> tuple[float, float]:
     """A (weight, scale) reward term, e.g. a tracking kernel ``w * exp(-e^2 / sigma^2)``: the weight at least 0,
     the scale (``sigma``, or a penalty's ``threshold``) positive."""
-    weight, width = kernel
+    weight, width = term
     if weight < 0 or width <= 0:
-        raise ValueError(f"{option} needs a weight of at least 0 and a positive {scale}, got {tuple(kernel)}")
+        raise ValueError(f"{option} needs a weight of at least 0 and a positive {scale}, got {tuple(term)}")
     return (float(weight), float(width))
 
 

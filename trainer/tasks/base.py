@@ -22,7 +22,7 @@ from anybody_studio.policy.obs import KeypointWindow, ObservationBuilder, box_to
 from anybody_studio.policy.rotations import quat_from_axis_angle, quat_to_rot6d, to_anchor_frame
 from anybody_studio.robot import facts as F
 from anybody_studio.sim.state import RobotState
-from trainer.config import EnvConfig, RewardConfig, check_kernel
+from trainer.config import EnvConfig, RewardConfig, check_reward_term
 from trainer.domain_rand import DomainRandomizer, make_backend
 from trainer.rewards import kernel, penalty_costs
 from trainer.stage3_policy import pack_policy_obs
@@ -121,9 +121,9 @@ class KeypointTaskEnv(VecEnv):
         ``poi_precision``: (weight, sigma) of the extra fine POI kernel ``poi_precise`` (weight 0: none);
         ``poi_vel_precision``: the same on the POI velocity error, ``poi_vel_precise``;
         ``poi_tail``: (weight, threshold) of the penalty ``poi_tail`` = -weight * max(0, POI error - threshold)."""
-        self.poi_precision = check_kernel("poi_precision", poi_precision)
-        self.poi_vel_precision = check_kernel("poi_vel_precision", poi_vel_precision)
-        self.poi_tail = check_kernel("poi_tail", poi_tail, "threshold")
+        self.poi_precision = check_reward_term("poi_precision", poi_precision)
+        self.poi_vel_precision = check_reward_term("poi_vel_precision", poi_vel_precision)
+        self.poi_tail = check_reward_term("poi_tail", poi_tail, "threshold")
         self.cfg, self.task, self.decoder = cfg, task, decoder
         self.num_envs = cfg.num_envs
         self.num_actions = decoder.net[0].in_features - L.PROPRIO_DIM
