@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 B=anybody_studio/policy/default
 OUT=docs/results
-EPISODES=${1:-100}
+EPISODES=${1:-200}
 anybody-eval tracking --checkpoint "$B/kp5.pt" --jc "$B/jc.pt" --teacher "$B/teacher.pt" --motions motions/synthetic --split val --out "$OUT"
 anybody-eval survival --checkpoint "$B/kp5.pt" --jc "$B/jc.pt" --teacher "$B/teacher.pt" --motions motions/synthetic --split val --out "$OUT"
 anybody-eval tasks --checkpoint "$B/kp5.pt" --stage3 "$B/stage3-reach.pt" "$B/stage3-writing.pt" --episodes "$EPISODES" --out "$OUT"
