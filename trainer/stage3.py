@@ -118,6 +118,8 @@ class Stage3(Stage):
             self._set_actor_lr(cfg.stage3_lr * min(1.0, (since_warmup + 1) / max(ramp, 1)))
         elif since_warmup >= 0 and cfg.stage3_lr_schedule == "fixed":
             self._set_actor_lr(cfg.stage3_lr)  # the configured rate, also where a resumed optimizer had another
+        if cfg.stage3_critic_lr is not None:  # the value net's configured rate, also after a resume from another
+            self.alg.optimizer.param_groups[1]["lr"] = cfg.stage3_critic_lr
         self.alg.train_mode()
         t0 = time.time()
         successes = self.collect()

@@ -87,11 +87,12 @@ def test_a_resumed_run_takes_the_rate_it_is_given():
         stage.iterate()
     checkpoint = stage.checkpoint()
     stage.close()
-    resumed = _stage(stage3_lr=2.5e-4, stage3_lr_schedule="fixed", stage3_critic_lr=2e-3)
+    resumed = _stage(stage3_lr=2.5e-4, stage3_lr_schedule="fixed", stage3_critic_lr=5e-4)
     resumed.restore(checkpoint)
-    assert resumed.alg.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)  # the checkpoint's rate
+    rates = [group["lr"] for group in resumed.alg.optimizer.param_groups]
+    assert rates == pytest.approx([1e-3, 2e-3])  # the checkpoint's rates
     assert resumed.iterate()["policy/lr"] == pytest.approx(2.5e-4)
-    assert resumed.alg.optimizer.param_groups[1]["lr"] == 2e-3
+    assert resumed.alg.optimizer.param_groups[1]["lr"] == 5e-4
     resumed.close()
     assert resolve_config(Stage3Args(preset="cpu"), "stage3").stage3_lr == 1e-4
     assert resolve_config(Stage3Args(preset="cpu", lr=1e-5), "stage3").stage3_lr == 1e-5
