@@ -132,6 +132,7 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
         "stage3_lr_ramp": getattr(args, "lr_ramp", None),
         "stage3_moment_warmup": getattr(args, "moment_warmup", None),
         "stage3_critic_refit": getattr(args, "critic_refit", None),
+        "stage3_actor_ema": getattr(args, "actor_ema", None),
         "teacher_residual_l2": getattr(args, "residual_l2", None),
         "teacher_residual_joints": getattr(args, "residual_joints", None),
         "teacher_residual_steady": getattr(args, "residual_steady", None) or None,
@@ -150,6 +151,8 @@ def resolve_config(args: StageArgs, stage: str) -> TrainConfig:
     refit = overrides["stage3_critic_refit"]
     if refit is not None and (min(refit) < 0 or (refit[0] > 0) != (refit[1] > 0)):
         raise ValueError("--critic-refit EVERY LENGTH: both positive (or both 0 for off)")
+    if not 0.0 <= (overrides["stage3_actor_ema"] or 0.0) < 1.0:
+        raise ValueError("--actor-ema is a decay per iteration, in [0, 1) (0 is off)")
     if (overrides["teacher_residual_l2"] or 0.0) < 0:
         raise ValueError("--residual-l2 must be at least 0")
     if overrides["teacher_residual_joints"] is not None:
@@ -355,6 +358,9 @@ class Stage3Args(WarmStartArgs):
     moment_warmup: int | None = None
     """The last iterations of the critic warm-up in which the corrector's gradients fill its Adam moments at rate
     0 (default: the preset's; 0 is off, as in the paper). Needs a value-net rate of its own (--critic-lr)."""
+    actor_ema: float | None = None
+    """Decay per live iteration of a moving average of the corrector's weights, which checkpoints and the final
+    bundle deploy, e.g. 0.99 (about the last 100 iterations; default: the preset's, 0, off as in the paper)."""
     end_on_success: bool = True
     """End a reach episode at the training success (100 steps within 8 cm, as in the paper); with
     --no-end-on-success it runs to its time limit, as table 2 scores it (writing always ends with its word)."""

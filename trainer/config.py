@@ -248,6 +248,11 @@ class TrainConfig:
     """Stage 3: the last iterations of the critic warm-up in which the corrector's gradients fill its Adam moments
     while its rate is held at 0, so a warm start's first real steps meet settled moments (0: off, as in the paper;
     needs stage3_critic_lr, whose parameter group of its own lets the critic keep learning meanwhile)."""
+    stage3_actor_ema: float = 0.0
+    """Stage 3: decay per live iteration of an exponential moving average of the corrector's weights, which the
+    run's checkpoints and final bundle deploy (the live weights keep training; 0: off, as in the paper). At the
+    cpu preset's batch a checkpoint's score swings with the last updates' noise; an average over the last
+    ~1 / (1 - decay) iterations does not."""
     teacher_init_critic_warmup: int = 20
     """Stage 1a with --init: iterations with the warm-started actor frozen while the fresh critic learns."""
     teacher_residual_l2: float = 0.0

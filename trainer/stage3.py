@@ -3,6 +3,7 @@ its latent log-std and an asymmetric value net train. The actor is frozen for th
 warm-up, with a fixed learning rate so the KL-adaptive schedule does not run away while the policy is still)
 and, with ``stage3_critic_refit``, for periodic critic re-fits after it.
 ``stage3_prior_kl`` adds a pull toward the encoder's own latent to the PPO loss (trainer/prior_penalty.py).
+With ``stage3_actor_ema`` the bundles deploy a moving average of the corrector's live weights.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import torch
 from rsl_rl.algorithms import PPO
 from rsl_rl.models import MLPModel
 from rsl_rl.storage import RolloutStorage
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from anybody_studio.policy.bundle import Bundle
 from anybody_studio.policy.corrector import ResidualCorrector
@@ -103,6 +105,7 @@ class Stage3(Stage):
         self.stats = EpisodeStats(device)
         self.obs = obs
         self.iteration = 0
+        self.ema = self._new_ema()
 
     def iterate(self) -> dict[str, float]:
         cfg = self.cfg
@@ -126,6 +129,8 @@ class Stage3(Stage):
         t1 = time.time()
         with update_threads(self.device, self.cfg.update_threads):
             losses = self.alg.update()
+        if self.ema is not None and not (frozen or moments):
+            self.ema.update_parameters(self.corrector)
         self.iteration += 1
         out = self.stats.summary()
         done = torch.cat(successes)
@@ -171,11 +176,21 @@ class Stage3(Stage):
         if len(self.alg.optimizer.param_groups) == 1:
             self.alg.learning_rate = lr
 
+    def _new_ema(self) -> AveragedModel | None:
+        """The moving average of the corrector, starting from its current weights (None when it is off)."""
+        if not self.cfg.stage3_actor_ema:
+            return None
+        return AveragedModel(self.corrector, multi_avg_fn=get_ema_multi_avg_fn(self.cfg.stage3_actor_ema))
+
+    def deployed_corrector(self) -> ResidualCorrector:
+        """The corrector a bundle of the run carries: the moving average where there is one."""
+        return self.corrector if self.ema is None else self.ema.module
+
     def _bundle(self, extra_state: dict) -> Bundle:
         return Bundle.from_modules(
             "residual",
             self.policy_config,
-            {"kp_encoder": self.kp_encoder, "decoder": self.decoder, "corrector": self.corrector},
+            {"kp_encoder": self.kp_encoder, "decoder": self.decoder, "corrector": self.deployed_corrector()},
             iteration=self.iteration,
             task=self.task_name,
             metrics=self.stats.last_summary,
@@ -184,11 +199,17 @@ class Stage3(Stage):
         )
 
     def checkpoint(self) -> Bundle:
-        return self._bundle({"rsl_rl": self.alg.save(), "iteration": self.iteration})
+        state = {"rsl_rl": self.alg.save(), "iteration": self.iteration}  # the live corrector is in rsl_rl's
+        if self.ema is not None:
+            state["corrector_ema"] = self.ema.state_dict()
+        return self._bundle(state)
 
     def restore(self, bundle: Bundle) -> None:
         self.alg.load(bundle.extra_state["rsl_rl"], None, strict=True)
         self.iteration = int(bundle.extra_state["iteration"])
+        self.ema = self._new_ema()  # a run that had none starts its average at the restored weights
+        if self.ema is not None and "corrector_ema" in bundle.extra_state:
+            self.ema.load_state_dict(bundle.extra_state["corrector_ema"])
 
     def final_bundle(self) -> Bundle:
         return self._bundle({})
