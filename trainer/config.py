@@ -252,7 +252,7 @@ class TrainConfig:
     """Stage 3: decay per live iteration of an exponential moving average of the corrector's weights, which the
     run's checkpoints and final bundle deploy (the live weights keep training; 0: off, as in the paper). At the
     cpu preset's batch a checkpoint's score swings with the last updates' noise; an average over the last
-    ~1 / (1 - decay) iterations does not."""
+    ~1 / (1 - decay) iterations swings less, though it follows the run's slower drifts (docs/training.md, run 39)."""
     teacher_init_critic_warmup: int = 20
     """Stage 1a with --init: iterations with the warm-started actor frozen while the fresh critic learns."""
     teacher_residual_l2: float = 0.0
