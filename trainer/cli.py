@@ -186,6 +186,8 @@ def _setup(args: StageArgs, stage: str):
     cfg = resolve_config(args, stage)
     motions = list(args.motions) or [str(p) for p in default_motions()]
     run_dir = RunDir(args.out)
+    if args.resume and not run_dir.check_resumable():
+        print(f"--resume: no checkpoint in {run_dir.checkpoints}; starting at iteration 0", flush=True)
     if dist.is_main:
         run_dir.ensure()
         run_dir.write_config({"args": dataclasses.asdict(args), "config": dataclasses.asdict(cfg)})

@@ -41,6 +41,20 @@ class RunDir:
     def latest_path(self) -> Path:
         return self.checkpoints / "latest.pt"
 
+    def check_resumable(self) -> bool:
+        """Whether ``--resume`` finds a checkpoint here (False: the run starts at iteration 0). A folder whose
+        sub-folders hold checkpoints but it none (a pipeline's run folder, the stages' parent) is refused with
+        the folders to pass instead, before anything is written into it."""
+        if self.latest_path.is_file():
+            return True
+        nested = sorted(str(p.parent.parent) for p in self.path.glob("*/checkpoints/latest.pt"))
+        if nested:
+            raise ValueError(
+                f"--resume: {self.path} holds no checkpoint, its sub-folders do ({', '.join(nested)}): "
+                "pass the stage's own folder as --out"
+            )
+        return False
+
     def read_status(self) -> dict:
         try:
             return json.loads(self.status_path.read_text())

@@ -57,6 +57,17 @@ def test_resume_continues_the_iteration_count(teacher_run, small_corpus):
     assert steps.tolist() == [1, 2, 3, 4, 5]
 
 
+def test_resume_from_a_runs_parent_folder_is_refused_untouched(teacher_run, small_corpus, capsys):
+    # A pipeline's folder (or any parent of a run) has no checkpoint of its own: --resume there would silently
+    # train from scratch beside the real run, so it is refused with the folder to pass, and nothing is written.
+    parent = teacher_run.parent
+    before = sorted(p.name for p in parent.iterdir())
+    code = main(["stage1-teacher", "--preset", "tiny", "--motions", str(small_corpus), "--out", str(parent), "--resume"])
+    assert code == 2
+    assert str(teacher_run) in capsys.readouterr().err
+    assert sorted(p.name for p in parent.iterdir()) == before
+
+
 def test_sigterm_leaves_a_valid_checkpoint(tmp_path, small_corpus):
     run = tmp_path / "sig"
     cmd = [sys.executable, "-m", "trainer.cli", "stage1-teacher", "--preset", "tiny", "--motions", str(small_corpus),
