@@ -92,7 +92,7 @@ def selected_stages(commands: list[tuple[str, object]], stages: tuple[str, ...])
 
 
 def run_pipeline(args, out: Path) -> int:
-    from trainer.cli import resolve_config
+    from trainer.config_from_args import resolve_config
 
     commands = selected_stages(pipeline_commands(args, out), args.stages)
     for _, stage_args in commands:  # every stage's options are checked before the first one trains

@@ -2,8 +2,8 @@
 
 import pytest
 
-from trainer.cli import scale_schedule
 from trainer.config import train_config
+from trainer.config_from_args import scale_schedule
 
 
 def test_a_shorter_stage_compresses_its_schedule():
@@ -26,7 +26,8 @@ def test_nonpositive_iterations_are_refused():
 
 
 def test_command_line_switches_reach_the_config():
-    from trainer.cli import DistillArgs, Stage2Args, Stage3Args, TeacherArgs, resolve_config
+    from trainer.cli import DistillArgs, Stage2Args, Stage3Args, TeacherArgs
+    from trainer.config_from_args import resolve_config
 
     assert resolve_config(TeacherArgs(), "teacher").env.domain_rand.enabled
     assert not resolve_config(TeacherArgs(domain_rand=False), "teacher").env.domain_rand.enabled
@@ -87,7 +88,8 @@ def test_command_line_switches_reach_the_config():
 
 
 def test_steps_per_env_sets_the_rollout_length_of_every_ppo_stage():
-    from trainer.cli import Stage3Args, TeacherArgs, resolve_config
+    from trainer.cli import Stage3Args, TeacherArgs
+    from trainer.config_from_args import resolve_config
     from trainer.distributed import DistInfo
     from trainer.stage1_teacher import rsl_rl_config
 

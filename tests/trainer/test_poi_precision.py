@@ -4,7 +4,8 @@ import pytest
 import torch
 
 from anybody_studio.robot import facts as F
-from trainer.cli import Stage3Args, resolve_config
+from trainer.cli import Stage3Args
+from trainer.config_from_args import resolve_config
 
 from .reach_probe import reach_env, reward_with_and_without, step_with_target_offset
 

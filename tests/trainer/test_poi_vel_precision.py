@@ -5,8 +5,9 @@ import torch
 
 from anybody_studio.policy.bundle import make_untrained_bundle
 from anybody_studio.robot import facts as F
-from trainer.cli import Stage3Args, resolve_config
+from trainer.cli import Stage3Args
 from trainer.config import train_config
+from trainer.config_from_args import resolve_config
 from trainer.tasks import make_task
 from trainer.tasks.base import KeypointTaskEnv
 

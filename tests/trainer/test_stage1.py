@@ -62,7 +62,9 @@ def test_resume_from_a_runs_parent_folder_is_refused_untouched(teacher_run, smal
     # train from scratch beside the real run, so it is refused with the folder to pass, and nothing is written.
     parent = teacher_run.parent
     before = sorted(p.name for p in parent.iterdir())
-    code = main(["stage1-teacher", "--preset", "tiny", "--motions", str(small_corpus), "--out", str(parent), "--resume"])
+    code = main(
+        ["stage1-teacher", "--preset", "tiny", "--motions", str(small_corpus), "--out", str(parent), "--resume"]
+    )
     assert code == 2
     assert str(teacher_run) in capsys.readouterr().err
     assert sorted(p.name for p in parent.iterdir()) == before

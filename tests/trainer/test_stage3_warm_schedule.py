@@ -6,8 +6,9 @@ import pytest
 import torch
 
 from anybody_studio.policy.bundle import make_untrained_bundle
-from trainer.cli import Stage3Args, resolve_config
+from trainer.cli import Stage3Args
 from trainer.config import train_config
+from trainer.config_from_args import resolve_config
 from trainer.distributed import DistInfo
 from trainer.stage3 import Stage3
 
