@@ -177,7 +177,7 @@ class Notify(Command):
 # --------------------------------------------------------------------------------------------- jobs
 @dataclass(frozen=True)
 class StartJob(Command):
-    """Start a training job (``spec``: a :class:`~anybody_studio.server.jobs.JobSpec`) off the loop."""
+    """Start a training job (``spec``: a :class:`~anybody_studio.server.job_spec.JobSpec`) off the loop."""
 
     spec: Any
 

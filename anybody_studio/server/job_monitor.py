@@ -15,7 +15,8 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 
 from anybody_studio.server import commands as C
-from anybody_studio.server.jobs import JobError, JobInfo, JobManager
+from anybody_studio.server.job_spec import JobError, JobInfo
+from anybody_studio.server.jobs import JobManager
 
 log = logging.getLogger("anybody_studio.studio")
 

@@ -9,7 +9,8 @@ import time
 
 import pytest
 
-from anybody_studio.server.jobs import JobError, JobManager, JobSpec, pid_alive
+from anybody_studio.server.job_spec import JobError, JobSpec
+from anybody_studio.server.jobs import JobManager, pid_alive
 
 
 def wait_for(predicate, timeout=180.0, period=0.2):

@@ -5,7 +5,8 @@ import time
 
 import pytest
 
-from anybody_studio.server.jobs import JobError, JobManager, JobSpec
+from anybody_studio.server.job_spec import JobError, JobSpec
+from anybody_studio.server.jobs import JobManager
 from anybody_studio.server.pipeline_status import pipeline_status, stage_dirs
 
 

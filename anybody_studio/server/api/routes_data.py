@@ -10,7 +10,7 @@ from starlette.concurrency import run_in_threadpool
 from anybody_studio.server.api.deps import parse_json, read_limited, service
 from anybody_studio.server.api.services import find_policy_by_path
 from anybody_studio.server.api.stores import StoreError
-from anybody_studio.server.jobs import JobError
+from anybody_studio.server.job_spec import JobError
 
 router = APIRouter(prefix="/api")
 

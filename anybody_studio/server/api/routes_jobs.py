@@ -7,7 +7,7 @@ from pydantic import BaseModel, Field
 
 from anybody_studio.motion.errors import MotionError
 from anybody_studio.server.api.deps import service
-from anybody_studio.server.jobs import JobError, JobSpec
+from anybody_studio.server.job_spec import JobError, JobSpec
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 

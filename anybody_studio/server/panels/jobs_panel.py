@@ -10,7 +10,7 @@ import viser.uplot as uplot
 
 from anybody_studio.motion.errors import MotionError
 from anybody_studio.server import commands as C
-from anybody_studio.server.jobs import PARENT_OPTION, PRESETS, STAGES, TASKS, JobSpec
+from anybody_studio.server.job_spec import PARENT_OPTION, PRESETS, STAGES, TASKS, JobSpec
 from anybody_studio.server.panels.base import Panel
 
 SHIPPED = "(shipped corpus)"
