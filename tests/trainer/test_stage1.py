@@ -57,6 +57,14 @@ def test_resume_continues_the_iteration_count(teacher_run, small_corpus):
     assert steps.tolist() == [1, 2, 3, 4, 5]
 
 
+def test_resume_on_an_empty_folder_starts_at_iteration_zero_and_says_so(tmp_path, small_corpus, capsys):
+    run = tmp_path / "new"
+    code = main(["stage1-teacher", "--preset", "tiny", "--motions", str(small_corpus), "--out", str(run), "--resume"])
+    assert code == 0
+    assert f"no checkpoint in {run / 'checkpoints'}; starting at iteration 0" in capsys.readouterr().out
+    assert _status(run)["iteration"] == 3 and load_bundle(run / "final.pt").iteration == 3
+
+
 def test_resume_from_a_runs_parent_folder_is_refused_untouched(teacher_run, small_corpus, capsys):
     # A pipeline's folder (or any parent of a run) has no checkpoint of its own: --resume there would silently
     # train from scratch beside the real run, so it is refused with the folder to pass, and nothing is written.
