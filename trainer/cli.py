@@ -64,7 +64,7 @@ def _setup(args: StageArgs, stage: str):
     cfg = resolve_config(args, stage)
     motions = list(args.motions) or [str(p) for p in default_motions()]
     run_dir = RunDir(args.out)
-    if args.resume and not run_dir.check_resumable():
+    if args.resume and not run_dir.check_resumable() and dist.is_main:
         print(f"--resume: no checkpoint in {run_dir.checkpoints}; starting at iteration 0", flush=True)
     if dist.is_main:
         run_dir.ensure()
