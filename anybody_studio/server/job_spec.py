@@ -118,7 +118,7 @@ class JobInfo:
     error: str | None
     """Why it failed (the trainer's reason, or that the process died)."""
     log_tail: str
-    """The end of log.txt for failed jobs (empty otherwise; see :meth:`JobManager.log_tail`)."""
+    """The end of log.txt for failed jobs (empty otherwise; see :meth:`~anybody_studio.server.jobs.JobManager.log_tail`)."""
     final_bundle: str | None
     """The finished stage's bundle (hot-swappable), when it exists."""
     latest_checkpoint: str | None

@@ -26,7 +26,7 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from anybody_studio.server.job_spec import STAGES, JobError, JobInfo, JobSpec
+from anybody_studio.server.job_spec import PARENT_OPTION, STAGES, JobError, JobInfo, JobSpec
 from anybody_studio.server.pipeline_status import pipeline_status
 from trainer.run_dir import RunDir, atomic_write_text
 
@@ -294,10 +294,11 @@ class JobManager:
         args = _read_json(d / "config.json").get("args", {})
         if not args or info.stage not in STAGES:
             raise JobError(f"job {info.id!r} has no job.json or config.json to resume from", 409)
-        parent = {"stage1-distill": "teacher", "stage2": "jc", "stage3": "kp5"}.get(info.stage)
+        option = PARENT_OPTION.get(info.stage)  # "--teacher" is the ``teacher`` field of the stage's options
+        parent = args.get(option.removeprefix("--")) if option else None
         return JobSpec(
             info.stage, args.get("preset", "cpu"), tuple(args.get("motions", ())), d.name, args.get("iterations"),
-            args.get("num_envs"), int(args.get("seed", 0)), args.get("device", "cpu"), args.get(parent),
+            args.get("num_envs"), int(args.get("seed", 0)), args.get("device", "cpu"), parent,
             args.get("task", "") if info.stage == "stage3" else "",
         )  # fmt: skip
 
