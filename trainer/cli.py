@@ -226,6 +226,9 @@ class Stage3Args(WarmStartArgs):
     poi_tail: tuple[float, float] | None = None
     """WEIGHT THRESHOLD of a penalty WEIGHT x max(0, e - THRESHOLD) on that position error (m), e.g. 200 0.035: the
     ticks near a 5 cm tolerance (default: the preset's; weight 0 is off, as in the paper)."""
+    poi_limit: float | None = None
+    """End an episode as a failure (not bootstrapped) once that position error exceeds this (m), e.g. 0.05:
+    table 2's writing tolerance as a termination (default: the preset's; 0 is off, as in the paper)."""
     critic_warmup: int | None = None
     """Iterations with the corrector frozen while the fresh critic learns (default: the preset's, at most half the
     run)."""

@@ -230,6 +230,10 @@ class TrainConfig:
     """Stage 3: (weight, threshold) of a penalty -w * max(0, e - threshold) on the visible keypoints' world position
     error e (m): the ticks a "within 5 cm throughout" success fails on, which the kernels barely single out
     (weight 0: off, as in the paper)."""
+    stage3_poi_limit: float = 0.0
+    """Stage 3: end an episode as a failure (not bootstrapped) once the visible keypoints' world position error
+    exceeds this (m), e.g. 0.05, writing's "within 5 cm throughout" as a termination (0: off, as in the paper,
+    whose writing ends only past 0.5 m RMS)."""
     stage3_end_on_success: bool = True
     """Stage 3: end a reach episode at the training success (100 steps within 8 cm, as in the paper); False runs
     it to its time limit, as table 2 scores it (the hold at the end, 2 cm). Writing always ends with its word."""

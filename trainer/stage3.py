@@ -76,6 +76,7 @@ class Stage3(Stage):
             cfg.env, task_spec, self.decoder, seed=seed + 1000 * dist.rank, device=device,
             stagger_first_episodes=True, poi_precision=cfg.stage3_poi_precision,
             poi_vel_precision=cfg.stage3_poi_vel_precision, poi_tail=cfg.stage3_poi_tail,
+            poi_limit=cfg.stage3_poi_limit,
         )  # fmt: skip
         self.actor = LatentPolicy(self.kp_encoder, self.corrector)
         obs = self.actor.with_latent(self.env.get_observations())

@@ -115,12 +115,17 @@ class KeypointTaskEnv(VecEnv):
         poi_precision: tuple[float, float] = (0.0, 0.05),
         poi_vel_precision: tuple[float, float] = (0.0, 0.2),
         poi_tail: tuple[float, float] = (0.0, 0.04),
+        poi_limit: float = 0.0,
     ):
         """``stagger_first_episodes``: the first episodes time out (bootstrapped) after a random share of the
         limit, so the envs do not stay in lock-step (for training; evaluation runs every episode in full).
         ``poi_precision``: (weight, sigma) of the extra fine POI kernel ``poi_precise`` (weight 0: none);
         ``poi_vel_precision``: the same on the POI velocity error, ``poi_vel_precise``;
-        ``poi_tail``: (weight, threshold) of the penalty ``poi_tail`` = -weight * max(0, POI error - threshold)."""
+        ``poi_tail``: (weight, threshold) of the penalty ``poi_tail`` = -weight * max(0, POI error - threshold);
+        ``poi_limit``: a failure termination ``poi_limit`` (not bootstrapped) once the POI error exceeds it (m; 0: off)."""
+        if not poi_limit >= 0:
+            raise ValueError(f"poi_limit is a distance in m, at least 0 (0 is off), got {poi_limit}")
+        self.poi_limit = float(poi_limit)
         self.poi_precision = check_reward_term("poi_precision", poi_precision)
         self.poi_vel_precision = check_reward_term("poi_vel_precision", poi_vel_precision)
         self.poi_tail = check_reward_term("poi_tail", poi_tail, "threshold")
@@ -214,6 +219,8 @@ class KeypointTaskEnv(VecEnv):
         reward = self.dt * torch.stack(list(terms.values())).sum(0)
         reward = torch.where(torch.isfinite(reward), reward, torch.zeros_like(reward))
         fails = {"fall": self._fallen(state), **self.task.terminations(state)}
+        if self.poi_limit > 0:
+            fails["poi_limit"] = poi_err > self.poi_limit
         terminated = torch.stack(list(fails.values())).any(0)
         success = self.task.successes(state) & ~terminated
         time_out = ((self.episode_length_buf >= self.max_episode_length) | success) & ~terminated
