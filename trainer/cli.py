@@ -229,6 +229,9 @@ class Stage3Args(WarmStartArgs):
     poi_limit: float | None = None
     """End an episode as a failure (not bootstrapped) once that position error exceeds this (m), e.g. 0.05:
     table 2's writing tolerance as a termination (default: the preset's; 0 is off, as in the paper)."""
+    far_board_share: float | None = None
+    """Writing only: share of the training words laid out on a board in the far third of the distance range, e.g.
+    0.5 (default: the preset's; 0 draws the distance uniformly, as in the paper; table 2 always does)."""
     critic_warmup: int | None = None
     """Iterations with the corrector frozen while the fresh critic learns (default: the preset's, at most half the
     run)."""

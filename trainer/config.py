@@ -234,6 +234,9 @@ class TrainConfig:
     """Stage 3: end an episode as a failure (not bootstrapped) once the visible keypoints' world position error
     exceeds this (m), e.g. 0.05, writing's "within 5 cm throughout" as a termination (0: off, as in the paper,
     whose writing ends only past 0.5 m RMS)."""
+    stage3_far_board_share: float = 0.0
+    """Stage 3, writing: share of the training words laid out on a board in the far third of the distance range,
+    where the corrector leaves the 5 cm tube most (0: the uniform draw, as in the paper and table 2)."""
     stage3_end_on_success: bool = True
     """Stage 3: end a reach episode at the training success (100 steps within 8 cm, as in the paper); False runs
     it to its time limit, as table 2 scores it (the hold at the end, 2 cm). Writing always ends with its word."""

@@ -85,6 +85,7 @@ def resolve_config(args, stage: str) -> TrainConfig:
         "stage3_poi_vel_precision": getattr(args, "poi_vel_precision", None),
         "stage3_poi_tail": getattr(args, "poi_tail", None),
         "stage3_poi_limit": getattr(args, "poi_limit", None),
+        "stage3_far_board_share": getattr(args, "far_board_share", None),
         "stage3_end_on_success": getattr(args, "end_on_success", None),
         "stage3_lr_ramp": getattr(args, "lr_ramp", None),
         "stage3_moment_warmup": getattr(args, "moment_warmup", None),
@@ -105,6 +106,8 @@ def resolve_config(args, stage: str) -> TrainConfig:
         raise ValueError("--lr-ramp must be at least 0")
     if not (overrides["stage3_poi_limit"] or 0.0) >= 0:
         raise ValueError("--poi-limit is a distance in m, at least 0 (0 is off)")
+    if not 0.0 <= (overrides["stage3_far_board_share"] or 0.0) <= 1.0:
+        raise ValueError("--far-board-share is a share of the words, in [0, 1] (0 is off)")
     if (overrides["stage3_moment_warmup"] or 0) < 0:
         raise ValueError("--moment-warmup must be at least 0")
     refit = overrides["stage3_critic_refit"]

@@ -29,6 +29,7 @@ from trainer.runner import Stage
 from trainer.stage3_policy import LatentPolicy
 from trainer.tasks import make_task
 from trainer.tasks.base import KeypointTaskEnv
+from trainer.tasks.writing import WritingTask
 from trainer.threads import update_threads
 from trainer.warm_start import load_modules, warm_start_meta
 
@@ -72,6 +73,10 @@ class Stage3(Stage):
         task_spec = make_task(task)
         if not cfg.stage3_end_on_success:
             task_spec.run_to_time_limit()
+        if cfg.stage3_far_board_share:
+            if not isinstance(task_spec, WritingTask):
+                raise ValueError(f"stage3_far_board_share lays out writing's boards; task {task!r} has none")
+            task_spec.emphasise_far_boards(cfg.stage3_far_board_share)
         self.env = KeypointTaskEnv(
             cfg.env, task_spec, self.decoder, seed=seed + 1000 * dist.rank, device=device,
             stagger_first_episodes=True, poi_precision=cfg.stage3_poi_precision,

@@ -33,6 +33,9 @@ class WritingTask(Task):
     max_width = 0.35
     forward_range = (0.30, 0.45)
     """Board distance in front of the torso (m)."""
+    far_board_share = 0.0
+    """Share of words laid out on a board in the far third of ``forward_range`` (a training emphasis, set by
+    :meth:`emphasise_far_boards`; 0 draws every distance uniformly, as table 2 does)."""
     left_edge_range = (-0.05, 0.10)
     """Lateral position of the word's left edge (m, + = robot's left)."""
     bottom_range = (0.05, 0.35)
@@ -68,7 +71,10 @@ class WritingTask(Task):
             uv, _ = word_path(word, r.uniform(*self.height_range), self.max_width)
             if len(uv) + 1 <= MAX_POINTS:
                 break
-        fwd, left = r.uniform(*self.forward_range), r.uniform(*self.left_edge_range)
+        near, far = self.forward_range
+        if self.far_board_share and r.uniform() < self.far_board_share:  # no extra draw when off: same words
+            near = far - (far - near) / 3
+        fwd, left = r.uniform(near, far), r.uniform(*self.left_edge_range)
         bottom = r.uniform(*self.bottom_range)
         local = np.stack([np.full(len(uv), fwd), left - uv[:, 0], bottom + uv[:, 1]], -1)
         c, s = math.cos(yaw), math.sin(yaw)
@@ -77,6 +83,13 @@ class WritingTask(Task):
              torso[2] + local[:, 2]], -1,
         )  # fmt: skip
         return word, np.concatenate([wrist[None], world])
+
+    def emphasise_far_boards(self, share: float) -> None:
+        """Lay out ``share`` of the words on a board in the far third of the distance range, where the reach from
+        the hanging wrist to the word's first point is longest (training only: evaluation keeps the uniform draw)."""
+        if not 0.0 <= share <= 1.0:
+            raise ValueError(f"far_board_share is a share of the words, in [0, 1], got {share}")
+        self.far_board_share = float(share)
 
     def reset(self, ids, state: RobotState):
         wrist = state.body_pos_w[:, RIGHT_WRIST].cpu().numpy()
