@@ -16,17 +16,18 @@ from trainer.eval.writing_profile import (
     writing_profile,
     writing_profile_markdown,
 )
+from trainer.tasks.writing import WritingTask
 
 DT = 0.02
 WRITING_ROW = next(r for r in TASK_ROWS if r.task == "writing")
 
 
-def _trace(offset, speed=0.2, lead_in=10, path_end=None, corners=()) -> WritingTrace:
+def _trace(offset, speed=0.2, lead_in=10, path_end=None, corners=(), board=0.35) -> WritingTrace:
     t = len(offset)
     arc = np.arange(1, t + 1) * DT * speed
     end = arc[-1] if path_end is None else path_end
     return WritingTrace(np.asarray(offset, float), np.minimum(arc, end), np.asarray(corners, float), lead_in, end,
-                        speed, DT)  # fmt: skip
+                        speed, DT, board)  # fmt: skip
 
 
 def test_corners_are_the_vertices_where_the_path_turns_sharply():
@@ -73,6 +74,23 @@ def test_ticks_near_a_corner_are_grouped_by_their_arc_distance():
         writing_profile([])
 
 
+def test_words_are_grouped_by_their_boards_distance_and_where_they_leave_the_tube():
+    def word(board: float, lead_cm: float, rest_cm: float) -> WritingTrace:
+        off = np.zeros((40, 3))
+        off[:10, 0], off[10:, 0] = lead_cm / 100, rest_cm / 100  # the lead-in is the first 10 ticks
+        return _trace(off, lead_in=10, path_end=10.0, board=board)
+
+    traces = [word(0.31, 1, 1), word(0.32, 1, 1), word(0.44, 6, 1), word(0.43, 1, 7), word(0.45, 6, 6)]
+    near, middle, far = writing_profile(traces)["words_by_board_distance"]
+    assert (near["band"], middle["band"], far["band"]) == ("0-0.35 m", "0.35-0.4 m", ">= 0.4 m")
+    assert near["words"] == 2 and near["anywhere"] == 0.0
+    assert middle["words"] == 0 and middle["anywhere"] is None
+    assert far["words"] == 3
+    assert far["lead_in"] == pytest.approx(2 / 3) and far["after"] == pytest.approx(2 / 3) and far["anywhere"] == 1.0
+    md = writing_profile_markdown(writing_profile(traces), "w.pt", 3)
+    assert "| >= 0.4 m | 3 | 66.7 % | 66.7 % | 100.0 % |" in md and "| 0.35-0.4 m | 0 | -- | -- | -- |" in md
+
+
 def test_the_probe_sees_the_errors_table_2_scores():
     bundle = make_untrained_bundle("tiny", "residual", seed=4)
     bundle.task = "writing"
@@ -89,6 +107,8 @@ def test_the_probe_sees_the_errors_table_2_scores():
         if ep.lead_in_max_err_cm is not None and tr.lead_in_ticks > 0:
             assert err[: tr.lead_in_ticks].max() == pytest.approx(ep.lead_in_max_err_cm, rel=1e-4)
         assert (np.diff(tr.arc) >= -1e-9).all() and tr.arc[-1] <= tr.path_end + 1e-9
+        near, far = WritingTask.forward_range
+        assert near - 1e-6 <= tr.board_distance <= far + 1e-6
 
 
 def test_the_cli_writes_the_profile_and_refuses_other_bundles(tmp_path, capsys):

@@ -30,7 +30,9 @@ def _board_distances(share: float | None, n: int = 300, seed: int = 0) -> tuple[
     quat[..., 0] = 1.0
     task.reset(torch.arange(n), SimpleNamespace(body_pos_w=pos, body_quat_w=quat))
     assert (pos[:, ANCHOR_ID] == 0).all()
-    return task.points[:, 1, 0], list(task.words)  # the word's first point: every point lies on the board
+    fwd = task.points[:, 1, 0]  # the word's first point: every point of the word lies on the board
+    torch.testing.assert_close(task.board_distance, fwd)  # what the writing profile groups words by
+    return fwd, list(task.words)
 
 
 def test_by_default_the_board_distance_is_drawn_uniformly():

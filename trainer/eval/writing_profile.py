@@ -1,4 +1,5 @@
-"""Where a writing corrector's error lies: by phase, near the word's corners or away, along which axis, how slowly.
+"""Where a writing corrector's error lies: by phase, by the board's distance, near the word's corners or away,
+along which axis, how slowly.
 
 Plays the writing row's episodes (the same as table 2's for a seed) and records each tick's wrist-to-target
 offset. A word's ticks split into the lead-in (until the target reaches the word's first point), the word and the
@@ -18,6 +19,7 @@ from trainer.eval.recorder import FirstEpisodeRecorder
 from trainer.eval.tables import TASK_ROWS
 from trainer.eval.task_metrics import WRITING_TOLERANCE
 from trainer.eval.tasks import TaskEvalConfig, row_batches, run_task_batch
+from trainer.tasks.writing import WritingTask
 
 CORNER_DEG = 45.0
 """A path vertex where the path turns by more than this is a corner."""
@@ -27,6 +29,9 @@ FREQ_EDGES_HZ = (0.5, 1.0, 2.0, 4.0)
 """Frequency bands of the word's offset spectrum."""
 SPEED_EDGES = (0.2, 0.25)
 """Target speeds (m/s) at which the word's ticks are grouped."""
+_NEAR, _FAR = WritingTask.forward_range
+BOARD_EDGES_M = (round(_NEAR + (_FAR - _NEAR) / 3, 4), round(_NEAR + 2 * (_FAR - _NEAR) / 3, 4))
+"""Board distances (m) at which words are grouped: the thirds of the task's distance range."""
 AXES = ("normal", "lateral", "vertical")
 PHASES = ("lead_in", "word", "hold")
 PHASE_LABELS = {"lead_in": "lead-in", "word": "word (strokes, pen-up moves)", "hold": "hold"}
@@ -50,6 +55,8 @@ class WritingTrace:
     """The target's speed along the path (m/s)."""
     dt: float
     """Seconds per tick."""
+    board_distance: float = math.nan
+    """The board's distance in front of the torso (m)."""
 
     def phases(self) -> np.ndarray:
         """(T,) phase index per tick: 0 lead-in, 1 word, 2 hold."""
@@ -81,6 +88,7 @@ class WritingProbe:
         self.path_end, self.speed = task.path_end.cpu().numpy().copy(), task.speed.cpu().numpy().copy()
         self.lead_in = task.lead_in_ticks(env.dt).cpu().numpy()
         self.yaw = task.board_yaw.copy()
+        self.board = task.board_distance.cpu().numpy().copy()
 
     def tick(self, env) -> dict[str, np.ndarray]:
         return {"offset": env.task.wrist_offset.cpu().numpy()}
@@ -101,6 +109,7 @@ class WritingProbe:
                     path_end=float(self.path_end[i]),
                     speed=float(self.speed[i]),
                     dt=self.dt,
+                    board_distance=float(self.board[i]),
                 )
             )
 
@@ -146,6 +155,28 @@ def _grouped(err: np.ndarray, key: np.ndarray, edges: tuple[float, ...], unit: s
     return [{"band": label, **_ticks(err[(key >= lo) & (key < hi)])} for lo, hi, label in _bands(edges, unit)]
 
 
+def _leaves_tube(t: WritingTrace) -> tuple[bool, bool]:
+    """Whether the wrist leaves the 5 cm tube in the word's lead-in, and after it (the word and the hold)."""
+    over = np.linalg.norm(t.offset, axis=1) > WRITING_TOLERANCE
+    lead = t.phases() == 0
+    return bool(over[lead].any()), bool(over[~lead].any())
+
+
+def _words_by_board_distance(traces: list[WritingTrace]) -> list[dict]:
+    """Per band of board distance: its words and the shares that leave the tube in the lead-in, after it and
+    anywhere."""
+    dist = np.array([t.board_distance for t in traces])
+    leaves = np.array([_leaves_tube(t) for t in traces]).reshape(-1, 2)
+    out_lead, out_rest = leaves[:, 0], leaves[:, 1]
+    rows = []
+    for lo, hi, label in _bands(BOARD_EDGES_M, "m"):
+        m = (dist >= lo) & (dist < hi)
+        shares = {k: float(v[m].mean()) if m.any() else None
+                  for k, v in (("lead_in", out_lead), ("after", out_rest), ("anywhere", out_lead | out_rest))}  # fmt: skip
+        rows.append({"band": label, "words": int(m.sum()), **shares})
+    return rows
+
+
 def writing_profile(traces: list[WritingTrace], min_word_ticks: int = 50) -> dict:
     """Every number of the profile (see the module docstring); spectra use words of at least ``min_word_ticks``."""
     if not traces:
@@ -173,6 +204,7 @@ def writing_profile(traces: list[WritingTrace], min_word_ticks: int = 50) -> dic
     return {
         "words": len(traces),
         "phases": {name: _ticks(all_err[all_phase == k]) for k, name in enumerate(PHASES)},
+        "words_by_board_distance": _words_by_board_distance(traces),
         "word_by_corner_distance": _grouped(w_err, np.concatenate(w_corner), CORNER_EDGES_M, "m"),
         "word_by_speed": _grouped(w_err, np.concatenate(w_speed), SPEED_EDGES, "m/s"),
         "word_axes": {
@@ -199,11 +231,14 @@ def _fmt(x, spec: str = ".2f") -> str:
     return "--" if x is None else format(x, spec)
 
 
+def _share(x: float | None) -> str:
+    return "--" if x is None else f"{100 * x:.1f} %"
+
+
 def _tick_rows(rows: list[tuple[str, dict]]) -> list[str]:
     out = ["| | ticks | mean error cm | ticks over 5 cm |", "|---|---|---|---|"]
     for label, d in rows:
-        over = "--" if d["over_tolerance"] is None else f"{100 * d['over_tolerance']:.1f} %"
-        out.append(f"| {label} | {d['ticks']} | {_fmt(d['mean_err_cm'])} | {over} |")
+        out.append(f"| {label} | {d['ticks']} | {_fmt(d['mean_err_cm'])} | {_share(d['over_tolerance'])} |")
     return out
 
 
@@ -219,6 +254,15 @@ def writing_profile_markdown(p: dict, bundle: str, seed: int) -> str:
         "## By phase",
         "",
         *_tick_rows([(PHASE_LABELS[name], p["phases"][name]) for name in PHASES]),
+        "",
+        "## Words by the board's distance in front of the torso: the shares that leave the 5 cm tube",
+        "",
+        "| board distance | words | in the lead-in | in the word or hold | anywhere |",
+        "|---|---|---|---|---|",
+        *(
+            f"| {d['band']} | {d['words']} | {_share(d['lead_in'])} | {_share(d['after'])} | {_share(d['anywhere'])} |"
+            for d in p["words_by_board_distance"]
+        ),
         "",
         "## The word, by arc-length distance from the nearest corner (a turn over 45 degrees)",
         "",

@@ -60,11 +60,14 @@ class WritingTask(Task):
         self.max_err = torch.zeros(n, device=self.device)
         self.wrist_offset = torch.zeros(n, 3, device=self.device)
         """(N, 3) the wrist's offset from its target at the last step (world frame, m)."""
+        self.board_distance = torch.zeros(n, device=self.device)
+        """(N,) distance of each env's board in front of the torso when the word was laid out (m)."""
         self.board_yaw = np.zeros(n)
         """(N,) heading of the torso when the word was laid out: the board faces it (rad)."""
         self.words: list[str] = [""] * n
 
-    def _sample_path(self, wrist: np.ndarray, torso: np.ndarray, yaw: float) -> tuple[str, np.ndarray]:
+    def _sample_path(self, wrist: np.ndarray, torso: np.ndarray, yaw: float) -> tuple[str, np.ndarray, float]:
+        """A random word, its path from ``wrist`` (world, m) and its board's distance in front of the torso (m)."""
         r = self.rng
         for _ in range(20):
             word = random_word(r)
@@ -82,7 +85,7 @@ class WritingTask(Task):
             [torso[0] + c * local[:, 0] - s * local[:, 1], torso[1] + s * local[:, 0] + c * local[:, 1],
              torso[2] + local[:, 2]], -1,
         )  # fmt: skip
-        return word, np.concatenate([wrist[None], world])
+        return word, np.concatenate([wrist[None], world]), fwd
 
     def emphasise_far_boards(self, share: float) -> None:
         """Lay out ``share`` of the words on a board in the far third of the distance range, where the reach from
@@ -97,7 +100,7 @@ class WritingTask(Task):
         yaw = yaw_angle(state.body_quat_w[:, ANCHOR_ID]).cpu().numpy()
         for k, i in enumerate(ids.tolist()):
             self.board_yaw[i] = yaw[k]
-            word, path = self._sample_path(wrist[k], torso[k], float(yaw[k]))
+            word, path, self.board_distance[i] = self._sample_path(wrist[k], torso[k], float(yaw[k]))
             self.words[i] = word
             pts = torch.as_tensor(path, dtype=torch.float32, device=self.device)
             seg = (pts[1:] - pts[:-1]).norm(dim=-1)
