@@ -82,7 +82,7 @@ def test_words_are_grouped_by_their_boards_distance_and_where_they_leave_the_tub
 
     traces = [word(0.31, 1, 1), word(0.32, 1, 1), word(0.44, 6, 1), word(0.43, 1, 7), word(0.45, 6, 6)]
     near, middle, far = writing_profile(traces)["words_by_board_distance"]
-    assert (near["band"], middle["band"], far["band"]) == ("0-0.35 m", "0.35-0.4 m", ">= 0.4 m")
+    assert (near["band"], middle["band"], far["band"]) == ("0.3-0.35 m", "0.35-0.4 m", ">= 0.4 m")
     assert near["words"] == 2 and near["anywhere"] == 0.0
     assert middle["words"] == 0 and middle["anywhere"] is None
     assert far["words"] == 3

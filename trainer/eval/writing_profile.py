@@ -132,8 +132,8 @@ def _ticks(err: np.ndarray) -> dict:
             "over_tolerance": float((err > WRITING_TOLERANCE).mean())}  # fmt: skip
 
 
-def _bands(edges: tuple[float, ...], unit: str) -> list[tuple[float, float, str]]:
-    bounds = (0.0, *edges, math.inf)
+def _bands(edges: tuple[float, ...], unit: str, first: float = 0.0) -> list[tuple[float, float, str]]:
+    bounds = (first, *edges, math.inf)
     return [
         (lo, hi, f"{lo:g}-{hi:g} {unit}" if hi < math.inf else f">= {lo:g} {unit}")
         for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)
@@ -169,7 +169,7 @@ def _words_by_board_distance(traces: list[WritingTrace]) -> list[dict]:
     leaves = np.array([_leaves_tube(t) for t in traces]).reshape(-1, 2)
     out_lead, out_rest = leaves[:, 0], leaves[:, 1]
     rows = []
-    for lo, hi, label in _bands(BOARD_EDGES_M, "m"):
+    for lo, hi, label in _bands(BOARD_EDGES_M, "m", first=_NEAR):
         m = (dist >= lo) & (dist < hi)
         shares = {k: float(v[m].mean()) if m.any() else None
                   for k, v in (("lead_in", out_lead), ("after", out_rest), ("anywhere", out_lead | out_rest))}  # fmt: skip
