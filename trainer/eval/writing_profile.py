@@ -29,8 +29,7 @@ FREQ_EDGES_HZ = (0.5, 1.0, 2.0, 4.0)
 """Frequency bands of the word's offset spectrum."""
 SPEED_EDGES = (0.2, 0.25)
 """Target speeds (m/s) at which the word's ticks are grouped."""
-_NEAR, _FAR = WritingTask.forward_range
-BOARD_EDGES_M = (round(_NEAR + (_FAR - _NEAR) / 3, 4), round(_NEAR + 2 * (_FAR - _NEAR) / 3, 4))
+BOARD_EDGES_M = tuple(round(d, 4) for d in WritingTask.board_thirds())
 """Board distances (m) at which words are grouped: the thirds of the task's distance range."""
 AXES = ("normal", "lateral", "vertical")
 PHASES = ("lead_in", "word", "hold")
@@ -169,7 +168,7 @@ def _words_by_board_distance(traces: list[WritingTrace]) -> list[dict]:
     leaves = np.array([_leaves_tube(t) for t in traces]).reshape(-1, 2)
     out_lead, out_rest = leaves[:, 0], leaves[:, 1]
     rows = []
-    for lo, hi, label in _bands(BOARD_EDGES_M, "m", first=_NEAR):
+    for lo, hi, label in _bands(BOARD_EDGES_M, "m", first=WritingTask.forward_range[0]):
         m = (dist >= lo) & (dist < hi)
         shares = {k: float(v[m].mean()) if m.any() else None
                   for k, v in (("lead_in", out_lead), ("after", out_rest), ("anywhere", out_lead | out_rest))}  # fmt: skip

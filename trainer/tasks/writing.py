@@ -76,7 +76,7 @@ class WritingTask(Task):
                 break
         near, far = self.forward_range
         if self.far_board_share and r.uniform() < self.far_board_share:  # no extra draw when off: same words
-            near = far - (far - near) / 3
+            near = self.board_thirds()[1]
         fwd, left = r.uniform(near, far), r.uniform(*self.left_edge_range)
         bottom = r.uniform(*self.bottom_range)
         local = np.stack([np.full(len(uv), fwd), left - uv[:, 0], bottom + uv[:, 1]], -1)
@@ -86,6 +86,12 @@ class WritingTask(Task):
              torso[2] + local[:, 2]], -1,
         )  # fmt: skip
         return word, np.concatenate([wrist[None], world]), fwd
+
+    @classmethod
+    def board_thirds(cls) -> tuple[float, float]:
+        """The board distances (m) that split ``forward_range`` into thirds: near, middle and far boards."""
+        near, far = cls.forward_range
+        return near + (far - near) / 3, near + 2 * (far - near) / 3
 
     def emphasise_far_boards(self, share: float) -> None:
         """Lay out ``share`` of the words on a board in the far third of the distance range, where the reach from
