@@ -54,7 +54,7 @@ class WritingTrace:
     """The target's speed along the path (m/s)."""
     dt: float
     """Seconds per tick."""
-    board_distance: float = math.nan
+    board_distance: float
     """The board's distance in front of the torso (m)."""
 
     def phases(self) -> np.ndarray:
