@@ -20,6 +20,7 @@ from anybody_studio.policy.config import policy_config
 from anybody_studio.policy.networks import TeacherActor
 from anybody_studio.robot import facts as F
 from trainer.config import TrainConfig
+from trainer.critic_fit import ppo_update
 from trainer.distributed import DistInfo
 from trainer.episode_stats import EpisodeStats
 from trainer.motion_library import MotionLibrary
@@ -184,7 +185,7 @@ class TeacherStage(Stage):
             self.alg.compute_returns(self.obs)
         t1 = time.time()
         with update_threads(self.device, self.cfg.update_threads):
-            losses = self.alg.update()
+            losses = ppo_update(self.alg, actor_frozen=frozen)
         t2 = time.time()
         self.iteration += 1
         out = self.stats.summary()

@@ -22,6 +22,7 @@ from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 from anybody_studio.policy.bundle import Bundle
 from anybody_studio.policy.corrector import ResidualCorrector
 from trainer.config import TrainConfig
+from trainer.critic_fit import ppo_update
 from trainer.distributed import DistInfo
 from trainer.episode_stats import EpisodeStats
 from trainer.prior_penalty import PriorKLLoss, attach_pull, rename_pull_loss
@@ -134,7 +135,7 @@ class Stage3(Stage):
         successes = self.collect()
         t1 = time.time()
         with update_threads(self.device, self.cfg.update_threads):
-            losses = self.alg.update()
+            losses = ppo_update(self.alg, actor_frozen=frozen and not moments)  # moments: gradients reach Adam
         if self.ema is not None and not (frozen or moments):
             self.ema.update_parameters(self.corrector)
         self.iteration += 1
