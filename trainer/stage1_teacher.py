@@ -176,13 +176,7 @@ class TeacherStage(Stage):
         self.alg.actor.requires_grad_(not frozen)
         self.alg.train_mode()
         t0 = time.time()
-        with torch.inference_mode():
-            for _ in range(self.cfg.ppo.num_steps_per_env):
-                actions = self.alg.act(self.obs)
-                self.obs, rewards, dones, extras = self.env.step(actions)
-                self.alg.process_env_step(self.obs, rewards, dones, extras)
-                self.stats.add_step(rewards, extras)
-            self.alg.compute_returns(self.obs)
+        self.collect()
         t1 = time.time()
         with update_threads(self.device, self.cfg.update_threads):
             losses = ppo_update(self.alg, actor_frozen=frozen)
@@ -196,6 +190,16 @@ class TeacherStage(Stage):
         out["policy/actor_frozen"] = float(frozen)
         out.update(self.env.sampler.summary())
         return out
+
+    def collect(self) -> None:
+        """One rollout into PPO's storage, its returns computed."""
+        with torch.inference_mode():
+            for _ in range(self.cfg.ppo.num_steps_per_env):
+                actions = self.alg.act(self.obs)
+                self.obs, rewards, dones, extras = self.env.step(actions)
+                self.alg.process_env_step(self.obs, rewards, dones, extras)
+                self.stats.add_step(rewards, extras)
+            self.alg.compute_returns(self.obs)
 
     # -- bundles -------------------------------------------------------------------------------
     def _modules(self) -> dict[str, torch.nn.Module]:

@@ -24,14 +24,6 @@ def _teacher(small_corpus) -> TeacherStage:
     return TeacherStage(train_config("tiny"), MotionLibrary(load_corpus([small_corpus])), 0, "cpu", DistInfo(), {})
 
 
-def _teacher_rollout(stage: TeacherStage) -> None:
-    with torch.inference_mode():
-        for _ in range(stage.cfg.ppo.num_steps_per_env):
-            stage.obs, rewards, dones, extras = stage.env.step(stage.alg.act(stage.obs))
-            stage.alg.process_env_step(stage.obs, rewards, dones, extras)
-        stage.alg.compute_returns(stage.obs)
-
-
 def _assert_same_state(a: torch.nn.Module, b: torch.nn.Module) -> None:
     sa, sb = a.state_dict(), b.state_dict()
     assert sa.keys() == sb.keys()
@@ -44,10 +36,7 @@ def test_the_critic_only_update_makes_rsl_rl_s_steps_with_the_actor_frozen(stage
     stage = _stage3() if stage_name == "stage3" else _teacher(small_corpus)
     stage.alg.actor.requires_grad_(False)
     stage.alg.train_mode()
-    if stage_name == "stage3":
-        stage.collect()
-    else:
-        _teacher_rollout(stage)
+    stage.collect()
     actor_before = copy.deepcopy(stage.alg.actor.state_dict())
     critic_before = copy.deepcopy(stage.alg.critic.state_dict())
     full = copy.deepcopy(stage.alg)  # the same rollout, nets and optimizer, through rsl_rl's own update
